@@ -1,0 +1,39 @@
+"""Cold-tip, hot-tip and sensor-mount energy balances (eqs 3 and 7 with lumped heat capacities).
+
+Cold tip (eq 7, with the cold finger's and detector's effective heat capacity ``C_E`` in place of the helium's
+``M_he C_phe``, which is far too small to give the measured time constants):
+
+``C_E dT_E/dt = Q_ab + h A_s (T_ab - T_E) - Q_lift``, where ``Q_lift`` is the net refrigeration (gross ideal-cycle
+refrigeration minus the regenerator loss).
+
+Hot tip (eq 3, lumped with the motor and the compressor housing): ``C_H dT_C/dt = Q_rej - G_rej (T_C - T_ab)``,
+with ``Q_rej`` everything the machine dumps at the warm end (input power plus net lift).
+
+Sensor mount: the diode sits on a mount coupled to the tip: ``tau_m dT_m/dt = T_E - T_m`` (``tau_m = 0`` means the
+diode reads the tip directly).
+"""
+
+from __future__ import annotations
+
+__all__ = ["cold_tip_rate_k_s", "hot_tip_rate_k_s", "leak_w", "mount_rate_k_s"]
+
+
+def leak_w(conductance_w_per_k: float, ambient_k: float, t_e_k: float) -> float:
+    """Base load ``Q_bl = h A_s (T_ab - T_E)`` (W)."""
+    return conductance_w_per_k * (ambient_k - t_e_k)
+
+
+def cold_tip_rate_k_s(heat_capacity_j_per_k: float, load_w: float, leak: float, lift_w: float) -> float:
+    """``dT_E/dt`` (K/s) of the cold-tip balance."""
+    return (load_w + leak - lift_w) / heat_capacity_j_per_k
+
+
+def hot_tip_rate_k_s(heat_capacity_j_per_k: float, rejected_w: float, conductance_w_per_k: float,
+                     t_c_k: float, ambient_k: float) -> float:
+    """``dT_C/dt`` (K/s) of the hot-tip balance."""
+    return (rejected_w - conductance_w_per_k * (t_c_k - ambient_k)) / heat_capacity_j_per_k
+
+
+def mount_rate_k_s(time_constant_s: float, t_e_k: float, t_m_k: float) -> float:
+    """``dT_m/dt`` (K/s) of the sensor mount (first-order lag)."""
+    return (t_e_k - t_m_k) / time_constant_s

@@ -1,0 +1,1 @@
+"""ROS 2 node adapters (one module per executable)."""

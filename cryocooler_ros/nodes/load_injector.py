@@ -1,0 +1,142 @@
+"""``load_injector`` node: detector heat-load profiles of :mod:`cryocooler_ros.load` on ROS topics.
+
+Publishes the total detector load (W) the plant adds to Q_ab and the injector's state. In real time the load is
+published every ``publish.period_s``; in lock-step simulated time at every change of the profile (edges land
+exactly on their time) and every ``publish.state_period_s``.
+
+Commands (refused with a reason, nothing changed, when the core rejects them):
+
+* parameter ``command.profile``: set to a profile name to start it ('' stops, back to the base load);
+* service ``~/trigger_pulse`` (``std_srvs/Trigger``): one pulse of ``pulse.amplitude_w`` for ``pulse.width_s``;
+* service ``~/stop`` (``std_srvs/Trigger``): back to the base load.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.node import Node
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from ..errors import ConfigError, RangeError
+from ..load.injector import LoadInjectorCore, resolve_profile_dir
+from ..load.params import LOAD_PARAMS
+from ..load.profiles import load_profile_dir
+from ..paramspec import ParamSpec
+from ..ros.lockstep import Participant
+from ..ros.node_base import SpecParameters, run_node
+from ..schedule import to_ns
+from .common import LOCKSTEP_SPEC, TOPICS, state_message
+
+NAME = "load_injector"
+
+COMMAND_SPECS = (
+    ParamSpec("command.profile", "str", "", "profile to run now ('' = base load only)"),
+    ParamSpec("pulse.amplitude_w", "float", 0.5, "amplitude of a pulse fired by ~/trigger_pulse", "W", 0.0, 10.0),
+    ParamSpec("pulse.width_s", "float", 45.0, "width of a pulse fired by ~/trigger_pulse", "s", 0.0, 86400.0),
+)
+
+
+class LoadInjectorNode(Node):
+    """Thin adapter around :class:`~cryocooler_ros.load.injector.LoadInjectorCore`."""
+
+    def __init__(self) -> None:
+        super().__init__(NAME)
+        self.params = SpecParameters(self, (*LOAD_PARAMS, *COMMAND_SPECS, LOCKSTEP_SPEC),
+                                     cross_check=self._cross_check, on_change=self._on_change)
+        core_params = {s.name: self.params[s.name] for s in LOAD_PARAMS}
+        profiles = load_profile_dir(resolve_profile_dir(core_params["profiles.directory"]))
+        self.core = LoadInjectorCore(core_params, profiles, 0.0)
+        self.lock = Participant(self, NAME, lockstep=self.params["lockstep"], phase=1)
+        self.load_pub = self.lock.publisher(Float64, TOPICS["load"])
+        self.state_pub = self.lock.publisher(DiagnosticStatus, TOPICS["load_state"])
+        if self.params["command.profile"]:
+            self.core.start_profile(self.params["command.profile"], 0.0)
+        self.create_service(Trigger, "~/trigger_pulse", self.trigger_pulse_callback)
+        self.create_service(Trigger, "~/stop", self.stop_callback)
+        if self.lock.lockstep:
+            self.lock.add_wake_source(self._next_change_ns, self.publish_load)
+            self.lock.every(self.core.state_period_s, self.publish_all)
+        else:
+            self.lock.every(self.core.publish_period_s, self.publish_load)
+            self.lock.every(self.core.state_period_s, self.publish_state)
+        self.get_logger().info(f"load injector up: base {self.core.base_load_w:g} W, "
+                               f"profiles: {', '.join(self.core.profile_names)}")
+
+    # -- commands ---------------------------------------------------------------------------------------
+    def _cross_check(self, c: dict[str, Any]) -> None:
+        name = c["command.profile"]
+        if name and name not in self.core_profile_names():
+            raise ConfigError(f"command.profile: {name!r} is unknown; known: {', '.join(self.core_profile_names())}")
+
+    def core_profile_names(self) -> tuple[str, ...]:
+        core = getattr(self, "core", None)
+        if core is not None:
+            return core.profile_names
+        return tuple(load_profile_dir(resolve_profile_dir(self.params["profiles.directory"])))
+
+    def _on_change(self, changed: dict[str, Any]) -> None:
+        if "command.profile" in changed:
+            t = self.lock.time_s()
+            if changed["command.profile"]:
+                self.core.start_profile(changed["command.profile"], t)
+            else:
+                self.core.stop(t)
+            self._changed()
+
+    def trigger_pulse_callback(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        amp, width = self.params["pulse.amplitude_w"], self.params["pulse.width_s"]
+        try:
+            self.core.trigger_pulse(amp, width, self.lock.time_s())
+        except (RangeError, ConfigError) as exc:
+            response.success, response.message = False, str(exc)
+            return response
+        self._changed()
+        response.success, response.message = True, f"pulse {amp:g} W for {width:g} s started"
+        return response
+
+    def stop_callback(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.core.stop(self.lock.time_s())
+        self._changed()
+        response.success, response.message = True, f"back to base load {self.core.base_load_w:g} W"
+        return response
+
+    def _changed(self) -> None:
+        if self.lock.lockstep:
+            self.lock.notify_wake_changed()
+        else:
+            self.publish_all(self.lock.time_s())
+
+    # -- publishing -------------------------------------------------------------------------------------------
+    def _next_change_ns(self, t_ns: int) -> int | None:
+        t_s = t_ns / 1e9
+        nxt = self.core.next_change_s(t_s)
+        if nxt is None:
+            return None
+        n = to_ns(nxt)
+        return n if n > t_ns else t_ns + to_ns(self.core.publish_period_s)
+
+    def publish_load(self, t_s: float) -> None:
+        self.load_pub.publish(Float64(data=self.core.load_w(t_s)))
+
+    def publish_state(self, t_s: float) -> None:
+        st = self.core.state(t_s)
+        st = {k: ("" if v is None else v) for k, v in st.items()}
+        st["time_s"] = t_s
+        self.state_pub.publish(state_message(NAME, st))
+
+    def publish_all(self, t_s: float) -> None:
+        self.publish_load(t_s)
+        self.publish_state(t_s)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``load_injector``."""
+    return run_node(LoadInjectorNode, NAME, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,435 @@
+"""Lock-step simulated time: the plant is the clock master and no node can miss a sample.
+
+Protocol (all on reliable topics, messages are ``diagnostic_msgs/DiagnosticStatus`` with ``KeyValue`` items):
+
+* Each participant (controller, load injector, gateway, recorder) sends ``hello`` on :data:`ACK_TOPIC` once all
+  its subscriptions and publishers are matched, repeating on a wall-clock timer until the first tick arrives.
+  ``hello`` carries its phase and first wake time.
+* The plant, once every configured participant said hello, publishes ``/clock`` and its samples for time t, then
+  ``tick`` (t, phase, and ``n:<topic>`` = how many messages have been published so far on each counted topic) on
+  :data:`TICK_TOPIC`, one phase after the other (the gateway's phase 0 before the actuators' phase 1, so a
+  telecommand due at t takes effect at the actuators' sample at t).
+* A participant that is due at t waits until it has received at least the announced number of messages on each
+  counted topic it subscribes to, runs its work for t, then answers ``ack`` (t, phase, next wake time, and its own
+  publish counts). Participants not due at t ignore the tick.
+* The plant advances to the earliest next wake (or its own next sensor sample) only when every due participant
+  acknowledged and it has received every message those acks announce.
+
+Determinism follows: what each node computes at t depends only on messages published before t, all of which it
+is known to have received. In real-time mode the same :class:`Participant` API runs work on ROS timers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+
+from ..schedule import NS_PER_S, Schedule, to_s
+from .qos import STREAM
+
+TICK_TOPIC = "/cryocooler/sim/tick"
+ACK_TOPIC = "/cryocooler/sim/ack"
+HELLO_PERIOD_S = 0.2
+
+__all__ = ["ACK_TOPIC", "TICK_TOPIC", "CountingPublisher", "Participant", "decode", "encode"]
+
+
+def encode(name: str, message: str, items: dict[str, Any]) -> DiagnosticStatus:
+    """A lock-step message: ``name`` (sender), ``message`` (kind) and string-valued items."""
+    return DiagnosticStatus(
+        name=name, message=message, values=[KeyValue(key=k, value=str(v)) for k, v in items.items()]
+    )
+
+
+def decode(msg: DiagnosticStatus) -> dict[str, str]:
+    """The items of a lock-step message as a dict."""
+    return {kv.key: kv.value for kv in msg.values}
+
+
+def counts_of(items: dict[str, str]) -> dict[str, int]:
+    """The ``n:<topic>`` publish counts of a decoded message."""
+    return {k[2:]: int(v) for k, v in items.items() if k.startswith("n:")}
+
+
+class CountingPublisher:
+    """A publisher that counts what it sent, for the lock-step's ``n:<topic>`` items."""
+
+    def __init__(self, node: Node, msg_type: Any, topic: str, qos: Any) -> None:
+        self._pub = node.create_publisher(msg_type, topic, qos)
+        self.topic = self._pub.topic_name
+        self.count = 0
+
+    def publish(self, msg: Any) -> None:
+        self._pub.publish(msg)
+        self.count += 1
+
+    def get_subscription_count(self) -> int:
+        return self._pub.get_subscription_count()
+
+
+class Participant:
+    """Runs a node's periodic work either on ROS timers (real time) or on lock-step ticks (simulated time).
+
+    Parameters
+    ----------
+    node
+        The node.
+    name
+        Participant name, as listed in the plant's ``lockstep.participants`` parameter.
+    lockstep
+        True for lock-step simulated time.
+    phase
+        Order within one tick time: lower phases run first (gateway 0, actuators 1, recorder 2).
+    """
+
+    def __init__(self, node: Node, name: str, *, lockstep: bool, phase: int = 1) -> None:
+        self.node = node
+        self.name = name
+        self.lockstep = lockstep
+        self.phase = phase
+        self.schedule = Schedule()
+        self._publishers: list[CountingPublisher] = []
+        self._received: dict[str, int] = {}
+        self._expected_publishers: dict[str, int] = {}
+        self._subs: list[tuple[str, Any]] = []
+        self._pending: tuple[int, dict[str, int]] | None = None
+        self._started = False
+        self._last_tick_ns: int | None = None
+        self._holds = 0
+        self._ack_waiting: int | None = None
+        self.now_ns = 0
+        if lockstep:
+            self._tick_sub = node.create_subscription(DiagnosticStatus, TICK_TOPIC, self._tick_callback, STREAM)
+            self._ack_pub = node.create_publisher(DiagnosticStatus, ACK_TOPIC, STREAM)
+            wall = Clock(clock_type=ClockType.STEADY_TIME)
+            self._hello_timer = node.create_timer(HELLO_PERIOD_S, self._hello_callback, clock=wall)
+
+    # -- wiring -------------------------------------------------------------------------------------------
+    def publisher(self, msg_type: Any, topic: str, qos: Any = STREAM) -> CountingPublisher:
+        """A counted publisher (its messages are announced to the lock-step)."""
+        pub = CountingPublisher(self.node, msg_type, topic, qos)
+        self._publishers.append(pub)
+        return pub
+
+    def subscription(
+        self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: Any = STREAM, *, expected: int = 1
+    ) -> Any:
+        """A counted subscription: a due tick waits until every announced message on it has arrived.
+
+        ``expected`` is how many publishers must be matched before this participant says hello.
+        """
+        full = self.node.resolve_topic_name(topic)
+        self._received[full] = 0
+        self._expected_publishers[full] = expected
+
+        def counted(msg: Any) -> None:
+            self._received[full] += 1
+            callback(msg)
+            if self._pending is not None:
+                self._try_run_pending()
+
+        sub = self.node.create_subscription(msg_type, topic, counted, qos)
+        self._subs.append((full, sub))
+        return sub
+
+    def every(self, period_s: float, callback: Callable[[float], None]) -> None:
+        """Run ``callback(t_s)`` every ``period_s`` of the node's time (sim or real)."""
+        if self.lockstep:
+            self.schedule.every(period_s, callback)
+        else:
+            self.node.create_timer(period_s, lambda: callback(self.time_s()))
+
+    def add_wake_source(self, next_wake: Callable[[int], int | None], on_wake: Callable[[float], None]) -> None:
+        """A dynamic wake time (lock-step only; in real time the owner uses its own timers)."""
+        self.schedule.add_wake_source(next_wake, on_wake)
+
+    def time_s(self) -> float:
+        """The current time: the tick being processed (lock-step) or the node clock."""
+        if self.lockstep:
+            return to_s(self.now_ns)
+        return self.node.get_clock().now().nanoseconds / NS_PER_S
+
+    def stamp(self) -> Any:
+        """A ``builtin_interfaces/Time`` for the current time."""
+        from builtin_interfaces.msg import Time
+
+        ns = self.now_ns if self.lockstep else self.node.get_clock().now().nanoseconds
+        return Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
+
+    def hold(self) -> None:
+        """Delay this tick's ack until :meth:`release` (e.g. until a service call made in the tick returns)."""
+        self._holds += 1
+
+    def release(self) -> None:
+        """Undo one :meth:`hold`; the pending ack goes out when none is left."""
+        self._holds = max(0, self._holds - 1)
+        if self._holds == 0 and self._ack_waiting is not None:
+            t_ns, self._ack_waiting = self._ack_waiting, None
+            self._ack_pub.publish(encode(self.name, "ack", self._ack_items(t_ns)))
+
+    def notify_wake_changed(self) -> None:
+        """Tell the plant that a wake time changed outside a tick (e.g. a pulse commanded by service)."""
+        if self.lockstep and self._started:
+            self._ack_pub.publish(encode(self.name, "wake", self._ack_items(self._last_tick_ns or 0)))
+
+    # -- protocol -----------------------------------------------------------------------------------------
+    def _matched(self) -> bool:
+        if self._tick_sub.get_publisher_count() < 1 or self._ack_pub.get_subscription_count() < 1:
+            return False
+        for full, sub in self._subs:
+            if sub.get_publisher_count() < self._expected_publishers[full]:
+                return False
+        return all(p.get_subscription_count() >= 1 for p in self._publishers)
+
+    def _ack_items(self, t_ns: int) -> dict[str, Any]:
+        nxt = self.schedule.next_due_ns(t_ns + 1) if self._started else self.schedule.next_due_ns(0)
+        items: dict[str, Any] = {"t_ns": t_ns, "phase": self.phase, "next_ns": "" if nxt is None else nxt}
+        for pub in self._publishers:
+            items["n:" + pub.topic] = pub.count
+        return items
+
+    def _hello_callback(self) -> None:
+        if self._started:
+            self._hello_timer.cancel()
+            return
+        if self._matched():
+            self._ack_pub.publish(encode(self.name, "hello", self._ack_items(0)))
+
+    def _tick_callback(self, msg: DiagnosticStatus) -> None:
+        items = decode(msg)
+        t_ns, phase = int(items["t_ns"]), int(items["phase"])
+        due = [n for n in items.get("due", "").split(",") if n]
+        if not self._started:
+            self._started = True
+            self._hello_timer.cancel()
+        if phase != self.phase or self.name not in due:
+            return
+        self._pending = (t_ns, counts_of(items))
+        self._try_run_pending()
+
+    def _try_run_pending(self) -> None:
+        assert self._pending is not None
+        t_ns, counts = self._pending
+        for topic, n in counts.items():
+            if topic in self._received and self._received[topic] < n:
+                return
+        self._pending = None
+        self.now_ns = t_ns
+        self._last_tick_ns = t_ns
+        self.schedule.run_due(t_ns)
+        if self._holds:
+            self._ack_waiting = t_ns
+        else:
+            self._ack_pub.publish(encode(self.name, "ack", self._ack_items(t_ns)))
+
+
+class ClockMaster:
+    """The plant's side of the lock-step: publishes ticks, collects acks, decides when time advances.
+
+    Parameters
+    ----------
+    node
+        The plant node.
+    participants
+        Names that must say hello before time starts.
+    advance
+        ``f(t_ns) -> None``: bring the plant to ``t_ns`` and publish its samples and ``/clock`` for it.
+    own_wake
+        ``f(t_ns) -> int``: the plant's next own sample time strictly after ``t_ns``.
+    end_ns
+        Stop at this time (None: run forever); ``on_end()`` is called once then.
+    rate
+        Real-time factor to pace at (0: as fast as possible).
+    settle_s
+        Wall time to wait after the last hello before the first tick, so late discovery cannot lose a message.
+    """
+
+    def __init__(
+        self,
+        node: Node,
+        participants: list[str],
+        advance: Callable[[int], None],
+        own_wake: Callable[[int], int],
+        *,
+        end_ns: int | None = None,
+        rate: float = 0.0,
+        settle_s: float = 0.5,
+        on_end: Callable[[], None] | None = None,
+    ) -> None:
+        self.node = node
+        self.participants = list(participants)
+        self._advance = advance
+        self._own_wake = own_wake
+        self.end_ns = end_ns
+        self.rate = rate
+        self.settle_s = settle_s
+        self.on_end = on_end
+        self._publishers: list[CountingPublisher] = []
+        self._received: dict[str, int] = {}
+        self._subs: list[tuple[str, Any]] = []
+        self._phase: dict[str, int] = {}
+        self._next: dict[str, int | None] = {}
+        self._peer_counts: dict[str, dict[str, int]] = {}
+        self._awaiting: set[str] = set()
+        self._t_ns = 0
+        self._cur_phase = -1
+        self.started = False
+        self.ended = False
+        self.ticks = 0
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._t0_wall_ns = 0
+        self._timer = None
+        self._tick_pub = node.create_publisher(DiagnosticStatus, TICK_TOPIC, STREAM)
+        self._ack_sub = node.create_subscription(DiagnosticStatus, ACK_TOPIC, self._ack_callback, STREAM)
+        self._start_timer = node.create_timer(HELLO_PERIOD_S, self._start_check, clock=self._wall)
+        self._all_hello_at: int | None = None
+
+    @property
+    def t_ns(self) -> int:
+        return self._t_ns
+
+    def publisher(self, msg_type: Any, topic: str, qos: Any = STREAM) -> CountingPublisher:
+        pub = CountingPublisher(self.node, msg_type, topic, qos)
+        self._publishers.append(pub)
+        return pub
+
+    def subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: Any = STREAM) -> Any:
+        full = self.node.resolve_topic_name(topic)
+        self._received[full] = 0
+
+        def counted(msg: Any) -> None:
+            self._received[full] += 1
+            callback(msg)
+            if self.started and not self._awaiting:
+                self._try_advance()
+
+        sub = self.node.create_subscription(msg_type, topic, counted, qos)
+        self._subs.append((full, sub))
+        return sub
+
+    # -- start ----------------------------------------------------------------------------------------------
+    def _start_check(self) -> None:
+        if self.started:
+            self._start_timer.cancel()
+            return
+        ready = all(n in self._phase for n in self.participants) and all(
+            sub.get_publisher_count() >= 1 for _, sub in self._subs
+        )
+        if not ready:
+            self._all_hello_at = None
+            return
+        now = self._wall.now().nanoseconds
+        if self._all_hello_at is None:
+            self._all_hello_at = now
+            return
+        if now - self._all_hello_at < self.settle_s * NS_PER_S:
+            return
+        self._start_timer.cancel()
+        self.started = True
+        self._t0_wall_ns = now
+        self._advance(0)
+        self._begin_time(0)
+
+    # -- acks -----------------------------------------------------------------------------------------------
+    def _ack_callback(self, msg: DiagnosticStatus) -> None:
+        items = decode(msg)
+        name = msg.name
+        if name not in self.participants:
+            return
+        nxt = items.get("next_ns", "")
+        self._next[name] = int(nxt) if nxt else None
+        self._peer_counts[name] = counts_of(items)
+        if msg.message == "hello":
+            if not self.started:
+                self._phase[name] = int(items["phase"])
+            return
+        if msg.message == "ack" and int(items["t_ns"]) == self._t_ns and name in self._awaiting:
+            self._awaiting.discard(name)
+            if not self._awaiting:
+                self._try_advance()
+
+    def _announced(self, topic: str) -> int:
+        return sum(c.get(topic, 0) for c in self._peer_counts.values())
+
+    def _inputs_complete(self) -> bool:
+        return all(self._received[t] >= self._announced(t) for t, _ in self._subs)
+
+    # -- time -----------------------------------------------------------------------------------------------
+    def _due(self, t_ns: int) -> list[str]:
+        return [n for n in self.participants if self._next.get(n) is not None and self._next[n] <= t_ns]
+
+    def _begin_time(self, t_ns: int) -> None:
+        """At ``t_ns`` (plant already advanced): run the phases of the due participants in order."""
+        self._t_ns = t_ns
+        self._cur_phase = -1
+        self._next_phase()
+
+    def _next_phase(self) -> None:
+        due = self._due(self._t_ns)
+        phases = sorted({self._phase[n] for n in due if self._phase[n] > self._cur_phase})
+        if not phases:
+            self._cur_phase = -1
+            self._schedule_next_time()
+            return
+        self._cur_phase = phases[0]
+        names = [n for n in due if self._phase[n] == self._cur_phase]
+        self._awaiting = set(names)
+        items: dict[str, Any] = {"t_ns": self._t_ns, "phase": self._cur_phase, "due": ",".join(names)}
+        for pub in self._publishers:
+            items["n:" + pub.topic] = pub.count
+        for peer in self._peer_counts.values():
+            for topic, n in peer.items():
+                items["n:" + topic] = max(n, int(items.get("n:" + topic, 0)))
+        self._tick_pub.publish(encode("plant", "tick", items))
+        self.ticks += 1
+
+    def _try_advance(self) -> None:
+        if self._awaiting or not self._inputs_complete() or self.ended:
+            return
+        if self._cur_phase >= 0:
+            self._next_phase()
+
+    def _schedule_next_time(self) -> None:
+        """All phases at the current time are done: move to the earliest next wake."""
+        while True:
+            wakes = [t for t in self._next.values() if t is not None and t > self._t_ns]
+            t_next = min([self._own_wake(self._t_ns), *wakes])
+            if self.end_ns is not None and t_next > self.end_ns:
+                self._finish()
+                return
+            if self.rate > 0:
+                due_wall = self._t0_wall_ns + t_next / self.rate
+                now = self._wall.now().nanoseconds
+                if due_wall > now:
+                    self._pace(t_next, (due_wall - now) / NS_PER_S)
+                    return
+            self._advance(t_next)
+            self._t_ns = t_next
+            if self._due(t_next):
+                self._begin_time(t_next)
+                return
+
+    def _pace(self, t_next: int, delay_s: float) -> None:
+        def fire() -> None:
+            if self._timer is not None:
+                self._timer.cancel()
+                self.node.destroy_timer(self._timer)
+                self._timer = None
+            self._advance(t_next)
+            self._t_ns = t_next
+            if self._due(t_next):
+                self._begin_time(t_next)
+            else:
+                self._schedule_next_time()
+
+        self._timer = self.node.create_timer(max(delay_s, 1e-4), fire, clock=self._wall)
+
+    def _finish(self) -> None:
+        if not self.ended:
+            self.ended = True
+            if self.on_end:
+                self.on_end()

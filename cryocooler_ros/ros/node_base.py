@@ -1,0 +1,184 @@
+"""What every node shares: parameters declared from :class:`~cryocooler_ros.paramspec.ParamSpec` tuples, and
+the ``main()`` loop (EventsExecutor, clean exit on SIGINT/SIGTERM, refusal to start on bad configuration).
+
+Parameters follow STYLE.md: each is declared with a descriptor (description with unit and range, read-only
+where structural); a set request is validated in the on-set callback and refused with a reason, and applied in
+the post-set callback only once accepted, so the parameter server and the live core never disagree.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from ..errors import ConfigError, RangeError
+from ..paramspec import ParamSpec, check_value
+
+__all__ = ["SpecParameters", "run_node"]
+
+_ROS_TYPES = {
+    "float": Parameter.Type.DOUBLE,
+    "int": Parameter.Type.INTEGER,
+    "bool": Parameter.Type.BOOL,
+    "str": Parameter.Type.STRING,
+    "float_array": Parameter.Type.DOUBLE_ARRAY,
+    "str_array": Parameter.Type.STRING_ARRAY,
+}
+_BUILTIN = {"use_sim_time", "start_type_description_service"}
+
+
+def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    desc = ParameterDescriptor(
+        description=f"{spec.description} ({spec.describe_range()})",
+        read_only=spec.read_only,
+        type=_ROS_TYPES[spec.kind].value,
+    )
+    if spec.kind == "float" and (spec.min is not None or spec.max is not None):
+        lo = -math.inf if spec.min is None else float(spec.min)
+        hi = math.inf if spec.max is None else float(spec.max)
+        desc.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+    elif spec.kind == "int" and spec.min is not None and spec.max is not None:
+        desc.integer_range = [IntegerRange(from_value=int(spec.min), to_value=int(spec.max), step=0)]
+    return desc
+
+
+def _to_ros(spec: ParamSpec, value: Any) -> Any:
+    return [float(v) for v in value] if spec.kind == "float_array" else value
+
+
+class SpecParameters:
+    """Declares a node's parameters from specs and keeps a validated copy of their values.
+
+    Parameters
+    ----------
+    node
+        The node to declare on.
+    specs
+        The concern's parameter specs.
+    cross_check
+        Optional ``f(candidate: dict) -> None`` raising ``RangeError``/``ConfigError`` for cross-field rules
+        (e.g. ``min < max``); called with the full candidate set before anything is applied.
+    on_change
+        Optional ``f(changed: dict) -> None`` called after an accepted run-time change.
+
+    Raises
+    ------
+    ConfigError, RangeError
+        At construction, for an unknown override (a misspelt ``-p`` or params-file key) or a bad value, naming
+        the key; the node should then refuse to start (:func:`run_node` does).
+    """
+
+    def __init__(
+        self,
+        node: Node,
+        specs: Iterable[ParamSpec],
+        *,
+        cross_check: Callable[[dict[str, Any]], None] | None = None,
+        on_change: Callable[[dict[str, Any]], None] | None = None,
+    ) -> None:
+        self._node = node
+        self._specs = {s.name: s for s in specs}
+        self._cross_check = cross_check
+        self._on_change = on_change
+        overrides: Mapping[str, Parameter] = getattr(node, "_parameter_overrides", {})
+        unknown = sorted(n for n in overrides if n not in self._specs and n not in _BUILTIN)
+        if unknown:
+            raise ConfigError(
+                f"{node.get_name()}: unknown parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(self._specs))}"
+            )
+        values: dict[str, Any] = {}
+        for name, spec in self._specs.items():
+            raw = overrides[name].value if name in overrides else spec.default
+            values[name] = check_value(spec, raw)
+        if cross_check:
+            cross_check(dict(values))
+        self.values = values
+        node.add_pre_set_parameters_callback(self._coerce_callback)
+        node.add_on_set_parameters_callback(self._validate_callback)
+        node.add_post_set_parameters_callback(self._apply_callback)
+        for name, spec in self._specs.items():
+            node.declare_parameter(name, _to_ros(spec, values[name]), _descriptor(spec), ignore_override=True)
+
+    def __getitem__(self, name: str) -> Any:
+        return self.values[name]
+
+    def _coerce_callback(self, params: list[Parameter]) -> list[Parameter]:
+        """Accept an integer for a float parameter (``ros2 param set /controller kp 10``)."""
+        out = []
+        for p in params:
+            spec = self._specs.get(p.name)
+            if spec and spec.kind == "float" and p.type_ == Parameter.Type.INTEGER:
+                p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+            out.append(p)
+        return out
+
+    def _validate_callback(self, params: list[Parameter]) -> SetParametersResult:
+        candidate = dict(self.values)
+        for p in params:
+            spec = self._specs.get(p.name)
+            if spec is None:
+                continue  # builtin parameters (use_sim_time) are rclpy's business
+            try:
+                candidate[p.name] = check_value(spec, list(p.value) if isinstance(p.value, tuple) else p.value)
+            except (ConfigError, RangeError) as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        if self._cross_check:
+            try:
+                self._cross_check(candidate)
+            except (ConfigError, RangeError) as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_callback(self, params: list[Parameter]) -> None:
+        changed = {}
+        for p in params:
+            spec = self._specs.get(p.name)
+            if spec is not None:
+                changed[p.name] = check_value(spec, list(p.value) if isinstance(p.value, tuple) else p.value)
+        if not changed:
+            return
+        self.values.update(changed)
+        if self._on_change:
+            self._on_change(changed)
+
+
+def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> int:
+    """Create the node from ``factory`` and spin it until SIGINT/SIGTERM; return the process exit status.
+
+    A configuration error (bad params file, unknown or out-of-range parameter) is printed as one line naming
+    the key and gives exit status 2, never a traceback.
+    """
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # rcl refuses a malformed --params-file or --ros-args here
+        print(f"{name}: refusing to start: invalid ROS arguments: {exc}", file=sys.stderr)
+        return 2
+    node = None
+    try:
+        try:
+            node = factory()
+        except (ConfigError, RangeError) as exc:
+            print(f"{name}: refusing to start: {exc}", file=sys.stderr)
+            return 2
+        except rclpy.exceptions.ParameterException as exc:
+            print(f"{name}: refusing to start: {exc}", file=sys.stderr)
+            return 2
+        executor = rclpy.experimental.EventsExecutor()
+        executor.add_node(node)
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        return 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

@@ -4,7 +4,7 @@ load_injector:
   ros__parameters:
     load:
       base_load_w: 0.0        # W, always added; the schedules model detector modes on top of it
-      max_load_w: 1.0         # W, total (base + profile) above this is refused
+      max_load_w: 2.0         # W, total (base + profile) above this is refused
       max_width_s: 3600.0     # s, longest pulse accepted
     publish:
       period_s: 0.1           # s, load topic period on the node's clock

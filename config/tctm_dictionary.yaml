@@ -85,7 +85,7 @@ telecommands:
     max: 100.0
     modes: *all_modes
     target: controller
-    parameter: kp
+    parameter: gains.kp
     description: Proportional gain of the PI (paper 7.5 / 15 / 10).
   - name: ki
     type: float
@@ -94,7 +94,7 @@ telecommands:
     max: 10.0
     modes: *all_modes
     target: controller
-    parameter: ki
+    parameter: gains.ki
     description: Integral gain of the PI, Ki = Kp/tau_i (paper 0.3).
   - name: filter_a
     type: float
@@ -104,7 +104,7 @@ telecommands:
     max_exclusive: true
     modes: *all_modes
     target: controller
-    parameter: filter_a
+    parameter: setpoint_filter.a
     description: 2-DOF set-point filter coefficient a of y[n] = a*y[n-1] + (1-a)*x[n] (paper 0.98).
   - name: open_loop_current_a
     type: float
@@ -113,7 +113,7 @@ telecommands:
     max: 2.5
     modes: *all_modes
     target: controller
-    parameter: open_loop_current_a
+    parameter: current_a
     description: Drive current in OPEN_LOOP (paper 1.55 A gives 151 K).
   # ---- load injector ------------------------------------------------------------------------------------------
   - name: base_load_w

@@ -34,7 +34,7 @@ def share_dir() -> Path:
 
         try:
             return Path(get_package_share_directory(PACKAGE))
-        except PackageNotFoundError:
+        except (PackageNotFoundError, OSError, ValueError):
             pass
     except ImportError:  # pragma: no cover - ament_index_python ships with rclpy
         pass

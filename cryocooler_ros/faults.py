@@ -106,6 +106,5 @@ class SensorFaults:
             v = healthy.voltage_v + float(self._rng.normal(0.0, self.cfg["fault.noise_rms_v"]))
         else:  # drift
             v = healthy.voltage_v + self.cfg["fault.drift_v_per_s"] * (t_s - self.start_s)
-        t = sensor.voltage_to_temperature(v)
-        valid = bool(math.isfinite(t))
-        return FaultReading(v, t if valid else math.nan, valid)
+        r = sensor.convert(v)
+        return FaultReading(r.voltage_v, r.temperature_k, r.valid)

@@ -138,8 +138,11 @@ def test_stale_hold_and_reduce_and_recovery():
         closed_loop_run(ctl, ramp(10))
         last = ctl.current_a
         integral = ctl.state()["i_term"]
-        outs = [ctl.update(bad) for bad in (math.nan, None, 1e6)]
-        assert outs[0] == last and outs[1] == last and not ctl.state()["stale"] is False
+        outs, stale = [], []
+        for bad in (math.nan, None, 1e6):
+            outs.append(ctl.update(bad))
+            stale.append(ctl.state()["stale"])
+        assert outs[0] == last and outs[1] == last and stale == [False, False, True]
         assert ctl.state()["stale"] and ctl.state()["missed_samples"] == 3
         assert outs[2] == (last if expected is None else expected)
         assert ctl.state()["i_term"] == integral  # invalid samples never reach the integrator

@@ -16,9 +16,9 @@ def make(strategy="back_calculation", kp=2.0, ki=0.5, lo=0.0, hi=10.0, tt=5.0):
 def test_gains_validate_explains():
     assert PIGains(1.0, 0.0).validate().integral_time_s == math.inf
     assert PIGains(10.0, 0.3).integral_time_s == pytest.approx(10.0 / 0.3)
-    with pytest.raises(RangeError, match="kp.*negative"):
+    with pytest.raises(RangeError, match=r"kp.*negative"):
         PIGains(-1.0, 0.3).validate()
-    with pytest.raises(RangeError, match="ki.*not finite"):
+    with pytest.raises(RangeError, match=r"ki.*not finite"):
         PIGains(1.0, math.nan).validate()
 
 

@@ -56,7 +56,7 @@ def geometry(p: PlantParams) -> Geometry:
     """The derived geometry and gas charge of ``p``."""
     a_c = math.pi * p.cycle__compressor_bore_m**2 / 4.0
     a_e = math.pi * p.cycle__expander_diameter_m**2 / 4.0
-    v_c0 = a_c * p.cycle__compressor_length_m
+    v_c0 = a_c * p.cycle__compression_gap_m
     v_r = p.regenerator__porosity * a_e * p.cycle__expander_length_m
     v_e0 = a_e * p.cycle__expansion_gap_m
     n_r = p.cycle__charge_pressure_pa * (v_c0 + v_r + v_e0) / p.cycle__charge_temperature_k

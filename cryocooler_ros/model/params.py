@@ -12,12 +12,16 @@ import os
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
-from ..config import config_path, load_node_params
-from ..paramspec import ParamSpec, validate_params
+from ..config import config_path, read_yaml
+from ..errors import ConfigError
+from ..paramspec import ParamSpec, flatten, validate_params
 
-__all__ = ["CALIBRATED", "NODE_NAME", "PLANT_PARAMS", "PlantParams"]
+__all__ = ["CALIBRATED", "FOREIGN_PREFIXES", "NODE_NAME", "PLANT_PARAMS", "PlantParams", "plant_section"]
 
 NODE_NAME = "plant_simulator"
+#: Keys of the ``plant_simulator`` section that belong to the node shell (simulation clock, fault injection,
+#: lock-step), not to the physics: :meth:`PlantParams.load` drops them before validation.
+FOREIGN_PREFIXES: tuple[str, ...] = ("sim.", "fault.", "lockstep")
 
 _P = ParamSpec
 PLANT_PARAMS: tuple[ParamSpec, ...] = (
@@ -27,7 +31,7 @@ PLANT_PARAMS: tuple[ParamSpec, ...] = (
     _P("motor.spring_n_per_m", "float", 40000.0, "mechanical spring K of eq 1 (paper: 40000)", "N/m", 1.0, 1e7),
     _P("motor.flux_density_t", "float", 0.25, "air-gap flux density B (paper: 0.25 T)", "T", 1e-3, 5.0),
     _P("motor.coil_length_m", "float", 150.0, "coil wire length lambda in the gap (calibrated)", "m", 1.0, 1e4),
-    _P("motor.coil_resistance_ohm", "float", 1.5, "coil resistance (assumed, not in the paper)", "ohm", 0.0, 100.0),
+    _P("motor.coil_resistance_ohm", "float", 1.5, "coil resistance (calibrated; not in the paper)", "ohm", 0.0, 100.0),
     # --- drive --------------------------------------------------------------------------------------------------
     _P("drive.frequency_hz", "float", 50.0, "AC drive frequency (paper: 50 Hz)", "Hz", 1.0, 500.0, read_only=True),
     _P("drive.max_current_a", "float", 3.0, "largest accepted coil-current amplitude", "A", 0.1, 20.0),
@@ -39,7 +43,10 @@ PLANT_PARAMS: tuple[ParamSpec, ...] = (
        1.0, 500.0),
     _P("cycle.compressor_bore_m", "float", 0.045, "compression piston diameter (calibrated; not in the paper)",
        "m", 1e-3, 0.5),
-    _P("cycle.compressor_length_m", "float", 0.06, "compression-space gas column (paper: 0.06 m)", "m", 1e-4, 1.0),
+    _P("cycle.compressor_length_m", "float", 0.06, "compressor length (paper: 0.06 m; sets the piston's travel limit)",
+       "m", 1e-4, 1.0),
+    _P("cycle.compression_gap_m", "float", 0.002, "mean compression-space clearance incl. transfer line (assumed)",
+       "m", 1e-5, 0.5),
     _P("cycle.expander_length_m", "float", 0.082, "expander / cold-finger length (paper: 0.082 m)", "m", 1e-3, 1.0),
     _P("cycle.expander_diameter_m", "float", 0.013, "expander diameter (paper: 0.013 m)", "m", 1e-3, 0.2),
     _P("cycle.expansion_gap_m", "float", 0.005, "mean expansion-space length (assumed)", "m", 1e-5, 0.5),
@@ -97,7 +104,24 @@ CALIBRATED: dict[str, float | None] = {
     "cycle.displacer_stroke_ratio": 1.0,
     "cold_tip.leak_area_m2": math.pi * 0.013 * 0.082,
     "cold_tip.heat_capacity_j_per_k": None,
+    "motor.coil_resistance_ohm": None,
 }
+
+
+def plant_section(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The flat dotted ``plant_simulator: ros__parameters`` of a params file without the node-shell keys.
+
+    Keys starting with one of :data:`FOREIGN_PREFIXES` and ``use_sim_time`` are dropped; everything else is
+    returned for validation against :data:`PLANT_PARAMS` (so an unknown physics key is still refused).
+    """
+    data = read_yaml(path)
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping of node names, got {type(data).__name__}")
+    section = data.get(NODE_NAME, data.get("/" + NODE_NAME, data.get("/**")))
+    if not isinstance(section, dict) or not isinstance(section.get("ros__parameters"), dict):
+        raise ConfigError(f"{path}: no '{NODE_NAME}: ros__parameters:' mapping")
+    flat = flatten(section["ros__parameters"])
+    return {k: v for k, v in flat.items() if k != "use_sim_time" and not k.startswith(FOREIGN_PREFIXES)}
 
 
 def _attr(name: str) -> str:
@@ -124,6 +148,7 @@ class PlantParams:
     cycle__charge_temperature_k: float
     cycle__compressor_bore_m: float
     cycle__compressor_length_m: float
+    cycle__compression_gap_m: float
     cycle__expander_length_m: float
     cycle__expander_diameter_m: float
     cycle__expansion_gap_m: float
@@ -165,7 +190,8 @@ class PlantParams:
     def load(cls, path: str | os.PathLike[str] | None = None) -> PlantParams:
         """Read node ``plant_simulator`` from a params file (default: the shipped ``config/plant.yaml``)."""
         path = config_path("plant.yaml") if path is None else path
-        return cls(**{_attr(k): v for k, v in load_node_params(path, NODE_NAME, PLANT_PARAMS).items()})
+        checked = validate_params(plant_section(path), PLANT_PARAMS, where=str(path))
+        return cls(**{_attr(k): v for k, v in checked.items()})
 
     @classmethod
     def defaults(cls) -> PlantParams:

@@ -26,6 +26,8 @@ from .params import PlantParams
 __all__ = ["CycleHistory", "OperatingPoint", "Plant", "check_inputs", "cooldown_solve_ivp", "operating_point"]
 
 _MIN_K = 1.0
+#: Largest fast-path sub-step as a fraction of the fastest slow-state time constant (see :func:`max_substep_s`).
+_STEP_PER_TAU = 0.5
 
 
 @dataclass(frozen=True)
@@ -253,12 +255,26 @@ class Plant:
         return v, pr
 
 
+def max_substep_s(p: PlantParams) -> float:
+    """The fast path's sub-step (s): ``simulation.max_step_s``, and at most half the fastest linear time constant.
+
+    The fastest slow-state time constants are the sensor mount's ``tau_m`` and the hot tip's ``C_H / G_rej``; the
+    cold tip is slower (``C_E`` over the leak plus the lift's temperature derivative, tens of seconds). Half of the
+    fastest keeps classical RK4 well inside its stability limit (``h / tau < 2.78``) and accurate, for any caller
+    ``dt_s``.
+    """
+    taus = [p.hot_tip__heat_capacity_j_per_k / p.hot_tip__rejection_conductance_w_per_k]
+    if p.sensor__mount_time_constant_s > 0.0:
+        taus.append(p.sensor__mount_time_constant_s)
+    return min(p.simulation__max_step_s, _STEP_PER_TAU * min(taus))
+
+
 def integrate(p: PlantParams, g: cycle.Geometry, state: tuple[float, float, float], dt_s: float, current_a: float,
               load_w: float) -> tuple[float, float, float]:
     """RK4 over ``dt_s`` in equal sub-steps of at most ``simulation.max_step_s``; returns the new state."""
     if dt_s <= 0.0:
         return state
-    n = max(1, math.ceil(dt_s / p.simulation__max_step_s - 1e-9))
+    n = max(1, math.ceil(dt_s / max_substep_s(p) - 1e-9))
     h = dt_s / n
     y = state
     for _ in range(n):

@@ -12,10 +12,11 @@ from . import cycle
 from .params import PlantParams
 from .plant import OperatingPoint, _core, check_inputs, operating_point
 
-__all__ = ["hot_tip_for", "steady_operating_point", "steady_state"]
+__all__ = ["current_for_cold_tip", "hot_tip_for", "load_line_fold", "steady_operating_point", "steady_state"]
 
 _T_LOW_K = 2.0
 _SCAN_POINTS = 120
+_HOT_TIP_ITERATIONS = 8
 
 
 def hot_tip_for(p: PlantParams, g: cycle.Geometry, current_a: float, t_e_k: float) -> float:
@@ -71,3 +72,50 @@ def steady_state(p: PlantParams, current_a: float, load_w: float = 0.0) -> dict[
     return {"current_a": float(current_a), "load_w": float(load_w), "cold_tip_k": op.cold_tip_k,
             "input_power_w": op.input_power_w, "stroke_m": op.stroke_m, "hot_tip_k": op.hot_tip_k,
             "lift_w": op.lift_w, "leak_w": op.leak_w}
+
+
+def current_for_cold_tip(p: PlantParams, cold_tip_k: float, load_w: float = 0.0,
+                         g: cycle.Geometry | None = None) -> float:
+    """The inverse load line: the coil current (A) whose steady state at ``load_w`` has the cold tip at
+    ``cold_tip_k`` (below ambient).
+
+    For a given ``T_E`` the cold-tip balance is a quadratic in the stroke (gross lift ``a X^2`` minus the
+    regenerator loss ``b X`` equals load plus leak); eq 1 then gives the current for that stroke. The hot tip is
+    iterated to its own balance. The load line has no fold exactly when this function decreases monotonically in
+    ``cold_tip_k`` (one steady state per current).
+    """
+    g = cycle.geometry(p) if g is None else g
+    t_a = p.cold_tip__ambient_k
+    if not math.isfinite(cold_tip_k) or not _T_LOW_K <= cold_tip_k < t_a:
+        raise RangeError(f"cold_tip_k: {cold_tip_k!r} is outside [{_T_LOW_K:g}, {t_a:g}) K")
+    f = p.drive__frequency_hz
+    w = g.omega_rad_s
+    force_per_a = p.motor__coil_length_m * p.motor__flux_density_t
+    need = load_w + p.cold_tip__h_w_per_m2_k * p.cold_tip__leak_area_m2 * (t_a - cold_tip_k)
+    t_c = t_a
+    current = 0.0
+    for _ in range(_HOT_TIP_ITERATIONS):
+        gc = cycle.gas_coefficients(g, t_c, cold_tip_k)
+        a = f * gc.lift_j_per_m2
+        b = f * (1.0 - p.regenerator__effectiveness) * gc.shuttle_mol_per_m * p.cycle__gas_cp_j_per_mol_k * (
+            t_c - cold_tip_k)
+        stroke = (b + math.sqrt(b * b + 4.0 * a * need)) / (2.0 * a)
+        z = math.hypot(p.motor__spring_n_per_m + gc.gas_spring_n_per_m - p.motor__moving_mass_kg * w * w,
+                       (p.motor__damping_n_s_per_m + gc.gas_damping_n_s_per_m) * w)
+        current = stroke * z / force_per_a
+        t_c = t_a + _core(p, g, current, cold_tip_k, t_c)[5] / p.hot_tip__rejection_conductance_w_per_k
+    return current
+
+
+def load_line_fold(p: PlantParams, load_w: float = 0.0, n_points: int = 400) -> np.ndarray:
+    """``dI/dT_E`` (A/K) of the inverse load line on a grid from the coldest reachable tip to just below ambient.
+
+    The grid spans the tips reached with currents up to ``drive.max_current_a``; any value >= 0 is a fold
+    (two or three steady states for one current). Used by the calibration's constraint and the tests.
+    """
+    g = cycle.geometry(p)
+    t_a = p.cold_tip__ambient_k
+    t_cold = steady_operating_point(p, p.drive__max_current_a, load_w).cold_tip_k
+    temps = np.linspace(max(t_cold, _T_LOW_K), t_a - 0.5, int(n_points))
+    currents = np.array([current_for_cold_tip(p, float(t), load_w, g) for t in temps])
+    return np.gradient(currents, temps)

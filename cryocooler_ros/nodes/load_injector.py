@@ -37,6 +37,10 @@ COMMAND_SPECS = (
     ParamSpec("command.profile", "str", "", "profile to run now ('' = base load only)"),
     ParamSpec("pulse.amplitude_w", "float", 0.5, "amplitude of a pulse fired by ~/trigger_pulse", "W", 0.0, 10.0),
     ParamSpec("pulse.width_s", "float", 45.0, "width of a pulse fired by ~/trigger_pulse", "s", 0.0, 86400.0),
+    ParamSpec("schedule.times_s", "float_array", [], "scenario: times at which to start schedule.profiles", "s",
+              0.0, 1e9, read_only=True),
+    ParamSpec("schedule.profiles", "str_array", [], "scenario: profile started at each of schedule.times_s",
+              read_only=True),
 )
 
 
@@ -55,30 +59,39 @@ class LoadInjectorNode(Node):
         self.state_pub = self.lock.publisher(DiagnosticStatus, TOPICS["load_state"])
         if self.params["command.profile"]:
             self.core.start_profile(self.params["command.profile"], 0.0)
+        self._events = sorted(zip((to_ns(t) for t in self.params["schedule.times_s"]),
+                                  self.params["schedule.profiles"], strict=True))
         self.create_service(Trigger, "~/trigger_pulse", self.trigger_pulse_callback)
         self.create_service(Trigger, "~/stop", self.stop_callback)
         if self.lock.lockstep:
+            self.lock.add_wake_source(self._next_event_ns, self._run_events)
             self.lock.add_wake_source(self._next_change_ns, self.publish_load)
             self.lock.every(self.core.state_period_s, self.publish_all)
         else:
-            self.lock.every(self.core.publish_period_s, self.publish_load)
+            self.lock.every(self.core.publish_period_s, lambda t: (self._realtime_events(), self.publish_load(t)))
             self.lock.every(self.core.state_period_s, self.publish_state)
         self.get_logger().info(f"load injector up: base {self.core.base_load_w:g} W, "
                                f"profiles: {', '.join(self.core.profile_names)}")
 
     # -- commands ---------------------------------------------------------------------------------------
     def _cross_check(self, c: dict[str, Any]) -> None:
-        name = c["command.profile"]
-        if name and name not in self.core_profile_names():
-            raise ConfigError(f"command.profile: {name!r} is unknown; known: {', '.join(self.core_profile_names())}")
+        known = self._profile_names(c["profiles.directory"])
+        if len(c["schedule.times_s"]) != len(c["schedule.profiles"]):
+            raise ConfigError("schedule.times_s and schedule.profiles must have the same length")
+        for name in [*c["schedule.profiles"], c["command.profile"]]:
+            if name and name not in known:
+                raise ConfigError(f"profile {name!r} is unknown; known: {', '.join(known)}")
 
-    def core_profile_names(self) -> tuple[str, ...]:
+    def _profile_names(self, directory: str) -> tuple[str, ...]:
         core = getattr(self, "core", None)
         if core is not None:
             return core.profile_names
-        return tuple(load_profile_dir(resolve_profile_dir(self.params["profiles.directory"])))
+        return tuple(sorted(load_profile_dir(resolve_profile_dir(directory))))
 
     def _on_change(self, changed: dict[str, Any]) -> None:
+        if "load.base_load_w" in changed:
+            self.core.set_base_load(changed["load.base_load_w"])
+            self._changed()
         if "command.profile" in changed:
             t = self.lock.time_s()
             if changed["command.profile"]:
@@ -109,6 +122,24 @@ class LoadInjectorNode(Node):
             self.lock.notify_wake_changed()
         else:
             self.publish_all(self.lock.time_s())
+
+    # -- scenario schedule ----------------------------------------------------------------------------------
+    def _next_event_ns(self, t_ns: int) -> int | None:
+        return next((t for t, _ in self._events if t > t_ns), None)
+
+    def _run_events(self, t_s: float) -> None:
+        t_ns = to_ns(t_s)
+        for when, name in self._events:
+            if when == t_ns:
+                self.core.start_profile(name, t_s)
+                self.get_logger().info(f"t={t_s:g} s: profile {name} started")
+        self.publish_load(t_s)
+
+    def _realtime_events(self) -> None:
+        t_ns = to_ns(self.lock.time_s())
+        while self._events and self._events[0][0] <= t_ns:
+            _, name = self._events.pop(0)
+            self.core.start_profile(name, t_ns / 1e9)
 
     # -- publishing -------------------------------------------------------------------------------------------
     def _next_change_ns(self, t_ns: int) -> int | None:

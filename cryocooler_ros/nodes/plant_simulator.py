@@ -148,11 +148,21 @@ class PlantSimulatorNode(Node):
         self.last_reading = reading
         if reading is None:  # dropout: the readout sends nothing
             return
-        msg = Temperature(temperature=reading.temperature_k - KELVIN_OFFSET,
-                          variance=self.sensor.temperature_variance_k2(true_k))
+        msg = Temperature(temperature=reading.temperature_k - KELVIN_OFFSET, variance=self._variance_k2(true_k))
         msg.header.stamp = self._stamp()
         msg.header.frame_id = "cold_tip_diode"
         self.temp_pub.publish(msg)
+
+    def _variance_k2(self, true_k: float) -> float:
+        """The readout noise as a temperature variance (K^2): (noise_rms_v / |dV/dT|)^2; 0 with noise off."""
+        p = self.plant.params
+        if not (p.sensor__noise_enabled and p.sensor__noise_rms_v > 0):
+            return 0.0
+        try:
+            slope = abs(self.sensor.curve.sensitivity_v_per_k(true_k))
+        except ValueError:
+            return 0.0
+        return (p.sensor__noise_rms_v / slope) ** 2 if slope > 0 else 0.0
 
     def publish_state(self) -> None:
         tm: dict[str, Any] = self.plant.telemetry()

@@ -1,12 +1,278 @@
-"""The ``tctm_gateway``  node (placeholder until its issue lands)."""
+"""``tctm_gateway`` node: telecommands in, telemetry out, around :class:`cryocooler_ros.tctm.GatewayCore`.
 
+Telecommands (verified by the core: accepted or rejected with a reason, sequence-numbered, counted):
+
+* valued TCs are the gateway's parameters of the same name (``rcl_interfaces/srv/SetParameters``):
+  ``ros2 param set /tctm_gateway setpoint_k 140.0``; ``mode`` is a string parameter; the result's ``reason``
+  reads ``#<seq> accepted`` or ``#<seq> rejected: <why>``;
+* discrete TCs are ``std_srvs/srv/Trigger`` services ``~/noop``, ``~/reset_counters``, ``~/clear_safe``.
+
+Accepted TCs are forwarded to the controller and the load injector as their parameters, and the forwarding is
+confirmed (event ``forward_failed`` otherwise). Housekeeping goes out every ``1 / tm.rate_hz`` on
+``/diagnostics`` and ``/cryocooler/tm/housekeeping``, with typed topics for the main channels, events on
+``/cryocooler/events``. In lock-step simulated time the gateway runs in phase 0, so a TC due at t reaches the
+controller before its sample at t, and it feeds samples to the core in time order, so health and mode logic
+are deterministic.
+"""
+
+from __future__ import annotations
+
+import math
 import sys
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rcl_interfaces.srv import SetParameters
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import Temperature
+from std_msgs.msg import Bool, Float64, String, UInt64
+from std_srvs.srv import Trigger
+
+from ..errors import ConfigError
+from ..paramspec import ParamSpec
+from ..ros.lockstep import Participant
+from ..ros.node_base import SpecParameters, run_node
+from ..ros.qos import EVENTS, LATCHED, STREAM
+from ..tctm.dictionary import load_dictionary
+from ..tctm.gateway_core import GatewayCore
+from ..tctm.params import GATEWAY_PARAMS
+from ..tctm.script import ScriptRunner, load_script
+from .common import KELVIN_OFFSET, LOCKSTEP_SPEC, TOPICS, parse_state, state_message
+
+NAME = "tctm_gateway"
+
+#: Gateway setting (TC name) -> the controller's parameter that carries it.
+CONTROLLER_PARAMETERS = {
+    "mode": "command.mode", "setpoint_k": "command.setpoint_k", "structure": "structure", "kp": "gains.kp",
+    "ki": "gains.ki", "filter_a": "setpoint_filter.a", "open_loop_current_a": "command.open_loop_current_a",
+}
+#: Load-injector target name -> its parameter.
+LOAD_PARAMETERS = {"base_load_w": "load.base_load_w"}
+#: Channels with a typed topic of their own under /cryocooler/tm/.
+TYPED_CHANNELS = {
+    "cold_tip_k": Float64, "setpoint_k": Float64, "filtered_setpoint_k": Float64, "current_a": Float64,
+    "power_w": Float64, "stroke_m": Float64, "load_w": Float64, "kp": Float64, "ki": Float64,
+    "time_in_band_s": Float64, "mode": String, "controller": String, "health": String, "tc_accepted": UInt64,
+    "tc_rejected": UInt64, "safe": Bool,
+}
+_SEVERITY = {"DIAGNOSTIC": DiagnosticStatus.OK, "ACTIVITY_LO": DiagnosticStatus.OK, "ACTIVITY_HI": DiagnosticStatus.OK,
+             "INFO": DiagnosticStatus.OK, "WARNING_LO": DiagnosticStatus.WARN, "WARNING_HI": DiagnosticStatus.WARN,
+             "WARN": DiagnosticStatus.WARN, "WARNING": DiagnosticStatus.WARN, "ERROR": DiagnosticStatus.ERROR,
+             "FATAL": DiagnosticStatus.ERROR}
+_HEALTH = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN, "ERROR": DiagnosticStatus.ERROR,
+           "STALE": DiagnosticStatus.STALE}
+
+NODE_SPECS = (
+    ParamSpec("script.file", "str", "", "TC script (YAML) run from t = 0 on the graph's clock ('' = none)",
+              read_only=True),
+    ParamSpec("mode", "str", "", "telecommand 'mode' (OFF, COOLDOWN, STANDBY, IMAGING, OPEN_LOOP)"),
+    ParamSpec("components.stale_s", "float", 5.0, "a component silent this long is reported STALE", "s",
+              0.1, 3600.0),
+)
+
+
+class TcTmGatewayNode(Node):
+    """Thin adapter around :class:`~cryocooler_ros.tctm.gateway_core.GatewayCore`."""
+
+    def __init__(self) -> None:
+        super().__init__(NAME)
+        self.dictionary = load_dictionary()
+        valued = [n for n, tc in self.dictionary.telecommands.items() if tc.kind != "none"]
+        self.params = SpecParameters(self, (*GATEWAY_PARAMS, *NODE_SPECS, LOCKSTEP_SPEC),
+                                     delegate=self._tc_parameter, delegated=valued)
+        core_params = {s.name: self.params[s.name] for s in GATEWAY_PARAMS}
+        self.core = GatewayCore(core_params, self.dictionary)
+        self.script = None
+        if self.params["script.file"]:
+            self.script = ScriptRunner(load_script(self.params["script.file"], self.dictionary))
+        self.lock = Participant(self, NAME, lockstep=self.params["lockstep"], phase=0)
+        self._buffer: list[tuple[float, int, dict[str, Any]]] = []
+        self._seen: dict[str, float] = {}
+        self._sent: dict[str, dict[str, Any]] = {"controller": {}, "load_injector": {}}
+        self.lock.subscription(Temperature, TOPICS["temperature"], self.temperature_callback)
+        self.lock.subscription(DiagnosticStatus, TOPICS["controller_state"], self.controller_callback)
+        self.lock.subscription(DiagnosticStatus, TOPICS["plant_state"], self.plant_callback)
+        self.lock.subscription(DiagnosticStatus, TOPICS["load_state"], self.load_callback)
+        self.diag_pub = self.lock.publisher(DiagnosticArray, TOPICS["diagnostics"])
+        self.hk_pub = self.lock.publisher(DiagnosticStatus, "/cryocooler/tm/housekeeping")
+        self.event_pub = self.create_publisher(DiagnosticStatus, TOPICS["events"], EVENTS)
+        self.typed = {ch: self.create_publisher(t, f"/cryocooler/tm/{ch}", LATCHED if t is String else STREAM)
+                      for ch, t in TYPED_CHANNELS.items()}
+        for name, tc in self.dictionary.telecommands.items():
+            if tc.kind == "none":
+                self.create_service(Trigger, f"~/{name}", self._trigger_handler(name))
+        self.param_clients = {"controller": self.create_client(SetParameters, "/controller/set_parameters"),
+                        "load_injector": self.create_client(SetParameters, "/load_injector/set_parameters")}
+        self.lock.every(self.core.tm_period_s, self.housekeeping_callback)
+        self.get_logger().info(f"gateway up: mode {self.core.mode}, TM every {self.core.tm_period_s:g} s, "
+                               f"script: {self.params['script.file'] or 'none'}")
+
+    # -- telecommands --------------------------------------------------------------------------------------------
+    def _tc_parameter(self, name: str, value: Any) -> tuple[bool, str]:
+        return self.submit(name, value)
+
+    def _trigger_handler(self, name: str):
+        def handler(request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+            response.success, response.message = self.submit(name, None)
+            return response
+        return handler
+
+    def submit(self, name: str, value: Any) -> tuple[bool, str]:
+        """Verify and execute one TC; forward what changed; publish events. Returns (accepted, reason)."""
+        result = self.core.submit_tc(name, value, self.lock.time_s())
+        self._after_change()
+        text = f"#{result.sequence} accepted" if result.accepted else f"#{result.sequence} rejected: {result.reason}"
+        if result.accepted and result.reason:
+            text += f": {result.reason}"
+        return result.accepted, text
+
+    def _after_change(self) -> None:
+        self._forward()
+        self._publish_events()
+
+    def _forward(self) -> None:
+        targets = {"controller": {CONTROLLER_PARAMETERS[k]: v for k, v in self.core.controller_targets().items()},
+                   "load_injector": {LOAD_PARAMETERS.get(k, k): v
+                                     for k, v in self.core.load_injector_targets().items()}}
+        for node, values in targets.items():
+            changed = {k: v for k, v in values.items() if self._sent[node].get(k) != v}
+            if not changed:
+                continue
+            client = self.param_clients[node]
+            if not client.service_is_ready():
+                self.get_logger().warning(f"{node} not reachable; will retry: {changed}", throttle_duration_sec=5)
+                continue
+            self._sent[node].update(changed)
+            req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg()
+                                                    for k, v in changed.items()])
+            self.lock.hold()
+            future = client.call_async(req)
+            future.add_done_callback(lambda f, node=node, changed=changed: self._forwarded(f, node, changed))
+
+    def _forwarded(self, future: Any, node: str, changed: dict[str, Any]) -> None:
+        try:
+            results = future.result().results
+            failed = [f"{k}: {r.reason}" for k, r in zip(changed, results, strict=True) if not r.successful]
+        except Exception as exc:  # a lost peer is reported, never fatal
+            failed = [str(exc)]
+        if failed:
+            for k in changed:
+                self._sent[node].pop(k, None)
+            self._event("forward_failed", "WARNING_HI", f"{node} refused: {'; '.join(failed)}")
+        self.lock.release()
+
+    # -- telemetry in ----------------------------------------------------------------------------------------
+    def _sample(self, t_s: float, order: int, values: dict[str, Any], source: str) -> None:
+        self._seen[source] = t_s
+        if self.lock.lockstep:
+            self._buffer.append((t_s, order, values))
+        else:
+            self._feed(t_s, values)
+
+    def _feed(self, t_s: float, values: dict[str, Any]) -> None:
+        try:
+            self.core.on_sample(t_s, values)
+        except ConfigError as exc:  # a programming error in the mapping; report, never crash
+            self.get_logger().error(str(exc))
+
+    def temperature_callback(self, msg: Temperature) -> None:
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        k = msg.temperature + KELVIN_OFFSET
+        self._sample(t, 0, {"cold_tip_k": k, "sensor_valid": math.isfinite(k)}, "plant_simulator")
+
+    def controller_callback(self, msg: DiagnosticStatus) -> None:
+        s = parse_state(msg)
+        values = {"filtered_setpoint_k": s.get("filtered_setpoint_k"), "current_a": s.get("current_a"),
+                  "saturated": s.get("saturated")}
+        self._sample(float(s.get("time_s", self.lock.time_s())), 1, values, "controller")
+
+    def plant_callback(self, msg: DiagnosticStatus) -> None:
+        s = parse_state(msg)
+        self._sample(float(s.get("time_s", self.lock.time_s())), 2,
+                     {"power_w": s.get("input_power_w"), "stroke_m": s.get("stroke_m")}, "plant_simulator")
+
+    def load_callback(self, msg: DiagnosticStatus) -> None:
+        s = parse_state(msg)
+        self._sample(float(s.get("time_s", self.lock.time_s())), 3, {"load_w": s.get("load_w")}, "load_injector")
+
+    # -- periodic ------------------------------------------------------------------------------------------------
+    def _drain(self, t_s: float) -> None:
+        self._buffer.sort(key=lambda item: (item[0], item[1]))
+        due = [b for b in self._buffer if b[0] <= t_s + 1e-9]
+        self._buffer = [b for b in self._buffer if b[0] > t_s + 1e-9]
+        for t, _, values in due:
+            self._feed(t, values)
+
+    def housekeeping_callback(self, t_s: float) -> None:
+        self._drain(t_s)
+        packet = self.core.housekeeping(t_s)
+        if self.script is not None and not self.script.done:
+            self._run_script(t_s, packet)
+        packet = dict(packet)
+        packet["components"] = self._components(t_s)
+        level = _HEALTH.get(packet["health"], DiagnosticStatus.WARN)
+        status = state_message("cryocooler/housekeeping", {k: ("" if v is None else v) for k, v in packet.items()},
+                               level, f"mode {packet['mode']}")
+        status.hardware_id = "stirling_cryocooler"
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.lock.stamp()
+        self.diag_pub.publish(array)
+        self.hk_pub.publish(status)
+        for ch, msg_type in TYPED_CHANNELS.items():
+            v = packet.get(ch)
+            if v is None:
+                v = math.nan if msg_type is Float64 else (0 if msg_type is UInt64 else ("" if msg_type is String
+                                                                                         else False))
+            self.typed[ch].publish(msg_type(data=v))
+        self._after_change()
+
+    def _components(self, t_s: float) -> str:
+        stale = self.params["components.stale_s"]
+        parts = []
+        for name in ("plant_simulator", "controller", "load_injector"):
+            last = self._seen.get(name)
+            parts.append(f"{name}:{'OK' if last is not None and t_s - last <= stale else 'STALE'}")
+        return ",".join(parts)
+
+    def _run_script(self, t_s: float, packet: dict[str, Any]) -> None:
+        assert self.script is not None
+        while True:
+            actions = self.script.step(t_s, packet)
+            sent = False
+            for action in actions:
+                if action.kind == "tc":
+                    _, text = self.submit(action.command, action.value)
+                    for follow in self.script.report(self.core.dispatcher.last, t_s):
+                        self.get_logger().info(f"script t={t_s:g} s: {follow.kind}: {follow.message}")
+                    self.get_logger().info(f"script t={t_s:g} s: {action.message}: {text}")
+                    sent = True
+                else:
+                    self.get_logger().info(f"script t={t_s:g} s: {action.kind}: {action.message}")
+            if not sent or self.script.done:
+                return
+
+    # -- events --------------------------------------------------------------------------------------------------
+    def _publish_events(self) -> None:
+        for ev in self.core.pop_events():
+            self._emit(ev.name, ev.severity, ev.message, ev.time_s, ev.fields)
+
+    def _event(self, name: str, severity: str, message: str) -> None:
+        self._emit(name, severity, message, self.lock.time_s(), {})
+
+    def _emit(self, name: str, severity: str, message: str, t_s: float, fields: Any) -> None:
+        level = _SEVERITY.get(severity.upper(), DiagnosticStatus.WARN)
+        values = {"severity": severity, "time_s": t_s, **{k: ("" if v is None else v) for k, v in fields.items()}}
+        self.event_pub.publish(state_message(name, values, level, message))
+        if level == DiagnosticStatus.OK:
+            self.get_logger().info(f"event {name} [{severity}]: {message}")
+        else:
+            self.get_logger().warning(f"event {name} [{severity}]: {message}")
 
 
 def main(args: list[str] | None = None) -> int:
-    """Log that the node is not implemented yet and exit non-zero."""
-    print("tctm_gateway: not implemented yet", file=sys.stderr)
-    return 1
+    """Console script ``tctm_gateway``."""
+    return run_node(TcTmGatewayNode, NAME, args)
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ from collections.abc import Callable
 from typing import Any
 
 import rclpy
+import rclpy.experimental
 from rclpy.context import Context
 from rclpy.node import Node
 

@@ -116,7 +116,8 @@ class Participant:
         return pub
 
     def subscription(
-        self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: Any = STREAM, *, expected: int = 1
+        self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: Any = STREAM, *, expected: int = 1,
+        raw: bool = False,
     ) -> Any:
         """A counted subscription: a due tick waits until every announced message on it has arrived.
 
@@ -132,7 +133,7 @@ class Participant:
             if self._pending is not None:
                 self._try_run_pending()
 
-        sub = self.node.create_subscription(msg_type, topic, counted, qos)
+        sub = self.node.create_subscription(msg_type, topic, counted, qos, raw=raw)
         self._subs.append((full, sub))
         return sub
 
@@ -183,7 +184,7 @@ class Participant:
         for full, sub in self._subs:
             if sub.get_publisher_count() < self._expected_publishers[full]:
                 return False
-        return all(p.get_subscription_count() >= 1 for p in self._publishers)
+        return True
 
     def _ack_items(self, t_ns: int) -> dict[str, Any]:
         nxt = self.schedule.next_due_ns(t_ns + 1) if self._started else self.schedule.next_due_ns(0)
@@ -198,6 +199,9 @@ class Participant:
             return
         if self._matched():
             self._ack_pub.publish(encode(self.name, "hello", self._ack_items(0)))
+        else:
+            self.node.get_logger().info("lock-step: waiting for the plant and my peers to match",
+                                        throttle_duration_sec=2.0)
 
     def _tick_callback(self, msg: DiagnosticStatus) -> None:
         items = decode(msg)
@@ -316,11 +320,13 @@ class ClockMaster:
         if self.started:
             self._start_timer.cancel()
             return
-        ready = all(n in self._phase for n in self.participants) and all(
-            sub.get_publisher_count() >= 1 for _, sub in self._subs
-        )
-        if not ready:
+        missing = [n for n in self.participants if n not in self._phase]
+        unmatched = [t for t, sub in self._subs if sub.get_publisher_count() < 1]
+        if missing or unmatched:
             self._all_hello_at = None
+            self.node.get_logger().info(
+                f"lock-step: waiting for hello from {missing or 'nobody'}, publishers of {unmatched or 'nothing'}",
+                throttle_duration_sec=2.0)
             return
         now = self._wall.now().nanoseconds
         if self._all_hello_at is None:

@@ -14,6 +14,7 @@ from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 import rclpy
+import rclpy.experimental
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -68,6 +69,9 @@ class SpecParameters:
         (e.g. ``min < max``); called with the full candidate set before anything is applied.
     on_change
         Optional ``f(changed: dict) -> None`` called after an accepted run-time change.
+    delegate, delegated
+        Parameters named in ``delegated`` are telecommands: any value type reaches ``delegate(name, value) ->
+        (accepted, reason)``, which verifies and applies it (the gateway's TC dispatcher).
 
     Raises
     ------
@@ -83,8 +87,12 @@ class SpecParameters:
         *,
         cross_check: Callable[[dict[str, Any]], None] | None = None,
         on_change: Callable[[dict[str, Any]], None] | None = None,
+        delegate: Callable[[str, Any], tuple[bool, str]] | None = None,
+        delegated: Iterable[str] = (),
     ) -> None:
         self._node = node
+        self._delegate = delegate
+        self._delegated = set(delegated)
         self._specs = {s.name: s for s in specs}
         self._cross_check = cross_check
         self._on_change = on_change
@@ -101,11 +109,15 @@ class SpecParameters:
         if cross_check:
             cross_check(dict(values))
         self.values = values
+        for name, spec in self._specs.items():
+            desc = _descriptor(spec)
+            if name in self._delegated:  # any type reaches the delegate, so a wrong type is counted there
+                desc = ParameterDescriptor(description=desc.description, dynamic_typing=True)
+            node.declare_parameter(name, _to_ros(spec, values[name]), desc, ignore_override=True)
+        # Registered after declaring: the declared values are already checked above.
         node.add_pre_set_parameters_callback(self._coerce_callback)
         node.add_on_set_parameters_callback(self._validate_callback)
         node.add_post_set_parameters_callback(self._apply_callback)
-        for name, spec in self._specs.items():
-            node.declare_parameter(name, _to_ros(spec, values[name]), _descriptor(spec), ignore_override=True)
 
     def __getitem__(self, name: str) -> Any:
         return self.values[name]
@@ -123,6 +135,11 @@ class SpecParameters:
     def _validate_callback(self, params: list[Parameter]) -> SetParametersResult:
         candidate = dict(self.values)
         for p in params:
+            if p.name in self._delegated and self._delegate is not None:
+                if len(params) != 1:
+                    return SetParametersResult(successful=False, reason=f"{p.name}: set one telecommand at a time")
+                ok, reason = self._delegate(p.name, p.value)
+                return SetParametersResult(successful=ok, reason=reason)
             spec = self._specs.get(p.name)
             if spec is None:
                 continue  # builtin parameters (use_sim_time) are rclpy's business
@@ -141,7 +158,9 @@ class SpecParameters:
         changed = {}
         for p in params:
             spec = self._specs.get(p.name)
-            if spec is not None:
+            if p.name in self._delegated:
+                self.values[p.name] = p.value  # already applied by the delegate
+            elif spec is not None:
                 changed[p.name] = check_value(spec, list(p.value) if isinstance(p.value, tuple) else p.value)
         if not changed:
             return
@@ -173,8 +192,11 @@ def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = No
             return 2
         executor = rclpy.experimental.EventsExecutor()
         executor.add_node(node)
+        # A spin_once loop, not executor.spin(): measured here, the EventsExecutor's spin() neither fires timers
+        # created before add_node nor returns on SIGINT/SIGTERM.
         try:
-            executor.spin()
+            while rclpy.ok():
+                executor.spin_once(timeout_sec=0.1)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         return 0

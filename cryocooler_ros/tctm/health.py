@@ -56,6 +56,9 @@ class Sample:
     filtered_setpoint_k: float | None = None
     current_a: float | None = None
     saturated: bool | None = None
+    has_temperature: bool = True
+    """False when the sample carries no temperature at all (then neither the sensor nor the temperature checks
+    are evaluated on it)."""
 
 
 @dataclass
@@ -154,7 +157,9 @@ class HealthMonitor:
         """Evaluate every check monitored in ``mode`` on ``sample``; ``settings`` holds the TC-set limits."""
         t, temp = sample.time_s, sample.cold_tip_k
         verdicts: dict[str, tuple[bool, str]] = {}
-        if temp is None:
+        if not sample.has_temperature:
+            pass
+        elif temp is None:
             verdicts["sensor"] = (True, "invalid temperature sample")
         else:
             self.last_valid_s = t

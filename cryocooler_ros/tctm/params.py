@@ -56,7 +56,7 @@ _TC_INITIAL: tuple[ParamSpec, ...] = (
 _STATIC: tuple[ParamSpec, ...] = (
     ParamSpec("tm.rate_hz", "float", 1.0, "Housekeeping packet rate", "Hz", 0.01, 50.0),
     ParamSpec("initial_mode", "str", "OFF", "Mode at start-up", choices=("OFF", "OPEN_LOOP"), read_only=True),
-    ParamSpec("cooldown.current_a", "float", 2.2, "Open-loop drive during COOLDOWN (fast approach)", "A", 0.0, 2.5),
+    ParamSpec("cooldown.current_a", "float", 2.0, "Open-loop drive during COOLDOWN (fast approach)", "A", 0.0, 2.5),
     ParamSpec("cooldown.handover_band_k", "float", 1.0, "COOLDOWN hands over to IMAGING when the cold tip is at "
               "most this far above the imaging set-point", "K", 0.01, 50.0),
     ParamSpec("cooldown.handover_persistence", "int", 3, "Consecutive valid samples inside the hand-over band "
@@ -69,7 +69,7 @@ _STATIC: tuple[ParamSpec, ...] = (
     ParamSpec("sensor.stale_s", "float", 3.0, "A temperature sample older than this is stale", "s", 0.01, 600.0),
     ParamSpec("health.recovery_persistence", "int", 3, "Consecutive good evaluations before a tripped check is "
               "reported recovered", "evaluations", 1, 1000),
-    ParamSpec("health.saturation.high_a", "float", 2.5, "Current command at or above this is saturated (used "
+    ParamSpec("health.saturation.high_a", "float", 2.0, "Current command at or above this is saturated (used "
               "when the controller does not report saturation)", "A", 0.0, 2.5),
     ParamSpec("health.saturation.low_a", "float", 0.0, "Current command at or below this is saturated (idem)", "A",
               0.0, 2.5),

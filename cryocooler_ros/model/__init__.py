@@ -1,0 +1,1 @@
+"""The Stirling cryocooler plant model (pure Python/numpy/scipy; no rclpy)."""

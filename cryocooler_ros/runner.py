@@ -1,0 +1,299 @@
+"""Run one scenario on the full graph: four node processes, an in-process recorder, outputs in a run folder.
+
+The recorder is a lock-step participant (phase 2): at each of its sync times it has received every message
+published before, so the MCAP recording and the housekeeping CSV are complete and, with the lock-step clock,
+identical run after run for the same scenario and seed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import rclpy
+import rclpy.experimental
+import yaml
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+
+from .config import config_path
+from .load.profiles import profile_to_dict
+from .scenario import Scenario
+from .supervisor import Child, Supervisor
+
+NODES = ("plant_simulator", "controller", "load_injector", "tctm_gateway")
+#: Each node's parameter file in config/.
+CONFIG_FILES = {"plant_simulator": "plant.yaml", "controller": "controller.yaml",
+                "load_injector": "load_injector.yaml", "tctm_gateway": "tctm_gateway.yaml"}
+CSV_COLUMNS = ("time_s", "sequence", "mode", "controller_mode", "cold_tip_k", "setpoint_k", "filtered_setpoint_k",
+               "current_a", "load_w", "input_power_w", "stroke_m", "controller", "kp", "ki", "health", "safe",
+               "tc_accepted", "tc_rejected", "time_in_band_s", "tripped_checks")
+SYNC_PERIOD_S = 10.0
+_HK_RENAME = {"power_w": "input_power_w"}
+
+
+def _type_name(cls: type) -> str:
+    return f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
+
+
+def recorded_topics() -> dict[str, type]:
+    """Every topic of the graph with its message type."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import Temperature
+    from std_msgs.msg import Float64
+
+    from .nodes.common import TOPICS
+    from .nodes.tctm_gateway import TYPED_CHANNELS
+    from .ros.lockstep import ACK_TOPIC, TICK_TOPIC
+
+    topics: dict[str, type] = {
+        TOPICS["temperature"]: Temperature, TOPICS["current_cmd"]: Float64, TOPICS["load"]: Float64,
+        TOPICS["plant_state"]: DiagnosticStatus, TOPICS["controller_state"]: DiagnosticStatus,
+        TOPICS["load_state"]: DiagnosticStatus, TOPICS["events"]: DiagnosticStatus,
+        TOPICS["diagnostics"]: DiagnosticArray, "/cryocooler/tm/housekeeping": DiagnosticStatus,
+        "/clock": Clock, TICK_TOPIC: DiagnosticStatus, ACK_TOPIC: DiagnosticStatus,
+    }
+    topics.update({f"/cryocooler/tm/{ch}": t for ch, t in TYPED_CHANNELS.items()})
+    return topics
+
+
+@dataclass
+class RunResult:
+    """Where a run's outputs are and what it measured."""
+
+    out_dir: Path
+    completed: bool
+    sim_time_s: float
+    wall_time_s: float
+    metrics: dict[str, Any] = field(default_factory=dict)
+    files: dict[str, str] = field(default_factory=dict)
+    failures: list[str] = field(default_factory=list)
+
+
+class _Recorder:
+    """In-process recorder node: MCAP of every topic, CSV of the housekeeping channels."""
+
+    def __init__(self, out_dir: Path, end_s: float, lockstep: bool, topics: dict[str, type]) -> None:
+        from diagnostic_msgs.msg import DiagnosticStatus
+
+        from .nodes.common import parse_state
+        from .recording import CsvChannels, McapRecorder
+        from .ros.lockstep import Participant
+
+        self.context = Context()
+        rclpy.init(context=self.context, args=[])
+        self.node = Node("recorder", context=self.context,
+                         parameter_overrides=[rclpy.parameter.Parameter("use_sim_time", value=lockstep)])
+        self.executor = rclpy.experimental.EventsExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.mcap = McapRecorder(out_dir / "recording.mcap")
+        self.csv = CsvChannels(out_dir / "housekeeping.csv", list(CSV_COLUMNS))
+        self.end_s = end_s
+        self.done = False
+        self.latest: dict[str, Any] = {}
+        self.sim_ns = 0
+        self._parse = parse_state
+        self._status_type = DiagnosticStatus
+        self.lock = Participant(self.node, "recorder", lockstep=lockstep, phase=2)
+        for topic, msg_type in topics.items():
+            self.mcap.add_topic(topic, _type_name(msg_type))
+            cb = self._callback(topic)
+            if lockstep and topic not in ("/clock",) and not topic.startswith("/cryocooler/tm/") \
+                    and topic != "/cryocooler/events" and not topic.startswith("/cryocooler/sim/"):
+                self.lock.subscription(msg_type, topic, cb, raw=True)
+            else:
+                from .ros.qos import STREAM
+
+                self.node.create_subscription(msg_type, topic, cb, STREAM, raw=True)
+        if lockstep:
+            self.lock.every(SYNC_PERIOD_S, self._sync)
+            self.lock.add_wake_source(lambda t: round(end_s * 1e9) if t < round(end_s * 1e9) else None,
+                                      self._sync)
+
+    def _callback(self, topic: str):
+        def cb(data: bytes) -> None:
+            if topic == "/clock":
+                from rosgraph_msgs.msg import Clock
+
+                c = deserialize_message(data, Clock).clock
+                self.sim_ns = c.sec * 1_000_000_000 + c.nanosec
+            self.mcap.write(topic, data, self.sim_ns)
+            if topic == "/cryocooler/tm/housekeeping":
+                packet = self._parse(deserialize_message(data, self._status_type))
+                row = {_HK_RENAME.get(k, k): v for k, v in packet.items() if _HK_RENAME.get(k, k) in CSV_COLUMNS}
+                self.latest = packet
+                self.csv.write_row(row)
+        return cb
+
+    def _sync(self, t_s: float) -> None:
+        if t_s >= self.end_s - 1e-9:
+            self.done = True
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=min(0.05, max(0.0, end - time.monotonic())))
+
+    def close(self) -> None:
+        self.mcap.close()
+        self.csv.close()
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def _overrides(scenario: Scenario, out_dir: Path, lockstep: bool) -> Path:
+    """One params file with the scenario's settings for every node (applied after config/<node>.yaml)."""
+    common: dict[str, Any] = {"lockstep": lockstep, "use_sim_time": lockstep}
+    plant: dict[str, Any] = {**common, "sim.initial_cold_tip_k": float(scenario.initial_state.cold_tip_k)}
+    if lockstep:
+        plant["sim.end_time_s"] = float(scenario.duration_s)
+        plant["lockstep.participants"] = [*NODES[1:], "recorder"]
+    plant.update(dict(scenario.plant.parameters))
+    if scenario.plant.sensor_noise is not None:
+        plant["sensor.noise_enabled"] = bool(scenario.plant.sensor_noise)
+    if scenario.plant.seed is not None:
+        plant["sensor.seed"] = int(scenario.plant.seed)
+    controller = {**common, **dict(scenario.controller_overrides)}
+    load: dict[str, Any] = dict(common)
+    inline = {ev.name: ev.profile for ev in scenario.load if ev.inline}
+    if inline:
+        prof_dir = out_dir / "params" / "loads"
+        prof_dir.mkdir(parents=True, exist_ok=True)
+        for src in config_path("load_injector.yaml").parent.joinpath("loads").glob("*.yaml"):
+            (prof_dir / src.name).write_text(src.read_text())
+        for name, prof in inline.items():
+            (prof_dir / f"{name}.yaml").write_text(yaml.safe_dump(profile_to_dict(prof)))
+        load["profiles.directory"] = str(prof_dir)
+    if scenario.load:
+        load["schedule.times_s"] = [float(ev.at_s) for ev in scenario.load]
+        load["schedule.profiles"] = [ev.name for ev in scenario.load]
+    gateway: dict[str, Any] = {**common, "initial_mode": scenario.initial_state.mode}
+    script = scenario.tc_script_data()
+    if isinstance(script, Path):
+        gateway["script.file"] = str(script)
+    elif script:
+        path = out_dir / "params" / "tc_script.yaml"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(yaml.safe_dump({"name": scenario.name, "steps": script}, sort_keys=False))
+        gateway["script.file"] = str(path)
+    data = {"plant_simulator": plant, "controller": controller, "load_injector": load, "tctm_gateway": gateway}
+    path = out_dir / "params" / "scenario_overrides.yaml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump({k: {"ros__parameters": v} for k, v in data.items()}, sort_keys=False))
+    return path
+
+
+def run_scenario(scenario: Scenario, out_dir: Path, *, realtime: bool = False, rate: float = 0.0,
+                 progress: bool = True, restart: bool = False, timeout_s: float | None = None,
+                 out=sys.stderr) -> RunResult:
+    """Run ``scenario`` on the full graph and write recording, CSV, plots and summary into ``out_dir``."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    lockstep = not realtime
+    overrides = _overrides(scenario, out_dir, lockstep)
+    children = [Child(n, n, [config_path(CONFIG_FILES[n]), overrides], restart=restart) for n in NODES]
+    if lockstep and rate > 0:
+        children[0].overrides = {"sim.rate": float(rate)}
+    sup = Supervisor(children, out_dir / "logs", out=out)
+    recorder = _Recorder(out_dir, scenario.duration_s, lockstep, recorded_topics())
+    stop = {"flag": False}
+
+    def on_signal(signum: int, frame: Any) -> None:
+        stop["flag"] = True
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    limit = timeout_s if timeout_s is not None else (60.0 + scenario.duration_s / 20.0 if lockstep
+                                                     else scenario.duration_s + 60.0)
+    t0 = time.monotonic()
+    last_print = 0.0
+    completed = False
+    try:
+        sup.start_all()
+        while not stop["flag"]:
+            recorder.spin_for(0.2)
+            if sup.poll() and not restart:
+                break
+            packet = recorder.latest
+            sim_t = float(packet.get("time_s", 0.0) or 0.0)
+            if lockstep and recorder.done:
+                recorder.spin_for(0.3)
+                completed = True
+                break
+            if not lockstep and time.monotonic() - t0 >= scenario.duration_s:
+                completed = True
+                break
+            if progress and time.monotonic() - last_print >= 2.0 and packet:
+                last_print = time.monotonic()
+                temp = packet.get("cold_tip_k")
+                temp_s = f"{temp:.2f} K" if isinstance(temp, float) and math.isfinite(temp) else "-"
+                print(f"[{time.monotonic() - t0:6.1f} s] t={sim_t:8.1f}/{scenario.duration_s:g} s  cold tip {temp_s}"
+                      f"  mode {packet.get('mode')}  health {packet.get('health')}", file=out, flush=True)
+            if time.monotonic() - t0 > limit:
+                sup.failures.append(f"timeout: the run did not finish within {limit:g} s wall time")
+                print(sup.failures[-1], file=out)
+                break
+    finally:
+        wall = time.monotonic() - t0
+        sup.stop_all()
+        recorder.close()
+        for s, h in old.items():
+            signal.signal(s, h)
+    result = RunResult(out_dir, completed, float(recorder.latest.get("time_s", 0.0) or 0.0), wall,
+                       failures=list(sup.failures))
+    result.files = {"recording": str(out_dir / "recording.mcap"), "csv": str(out_dir / "housekeeping.csv"),
+                    "logs": str(out_dir / "logs")}
+    _post_process(scenario, result)
+    return result
+
+
+def _post_process(scenario: Scenario, result: RunResult) -> None:
+    """Metrics, plots and summary.json from the recorded CSV."""
+    from .recording import read_csv_channels
+
+    csv = Path(result.files["csv"])
+    if not csv.exists() or csv.stat().st_size == 0:
+        return
+    channels = read_csv_channels(csv)
+    if len(channels.get("time_s", [])) < 2:
+        return
+    try:
+        from .run_metrics import scenario_metrics
+
+        result.metrics = scenario_metrics(channels)
+    except Exception as exc:  # a metrics problem must not lose the recording
+        result.failures.append(f"metrics: {exc}")
+    if scenario.record.plots:
+        try:
+            from .plots import plot_run
+
+            pngs = plot_run(channels, result.out_dir, scenario.description or scenario.name)
+            result.files["plots"] = ", ".join(str(p) for p in pngs)
+        except Exception as exc:
+            result.failures.append(f"plots: {exc}")
+    summary = {"scenario": scenario.name, "completed": result.completed, "sim_time_s": result.sim_time_s,
+               "wall_time_s": result.wall_time_s,
+               "speedup": result.sim_time_s / result.wall_time_s if result.wall_time_s > 0 else None,
+               "metrics": result.metrics, "files": result.files, "failures": result.failures}
+    (result.out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
+    result.files["summary"] = str(result.out_dir / "summary.json")
+
+
+def default_out_dir(name: str) -> Path:
+    """``./runs/<scenario>-<timestamp>`` (or a temporary folder if the working directory is read-only)."""
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    base = Path.cwd() / "runs"
+    try:
+        base.mkdir(exist_ok=True)
+    except OSError:
+        base = Path(tempfile.mkdtemp(prefix="cryocooler-runs-"))
+    return base / f"{name}-{stamp}"

@@ -1,0 +1,94 @@
+"""Unit tests of the physical pieces: motor (eq 1), cycle (eqs 2-10), regenerator, cold-tip balance."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cryocooler_ros.model import cycle, motor, regenerator
+from cryocooler_ros.model.params import PlantParams
+from cryocooler_ros.model.plant import operating_point
+from cryocooler_ros.model.steady_state import steady_operating_point
+
+ROOT = Path(__file__).resolve().parent.parent
+PARAMS = PlantParams.load(ROOT / "config" / "plant.yaml")
+
+
+def test_motor_resonance_without_gas_spring_is_sqrt_k_over_m():
+    m, k, d = 1.0, 40000.0, 0.116
+    f_expected = math.sqrt(k / m) / (2 * math.pi)
+    freqs = np.linspace(0.5 * f_expected, 1.5 * f_expected, 20001)
+    strokes = [motor.stroke_response(1.0, 2 * math.pi * f, m, d, k, 10.0).stroke_m for f in freqs]
+    f_peak = freqs[int(np.argmax(strokes))]
+    assert f_peak == pytest.approx(f_expected, abs=2 * (freqs[1] - freqs[0]))
+    assert motor.natural_frequency_hz(m, k) == pytest.approx(f_expected, rel=1e-12)
+    at_res = motor.stroke_response(1.0, 2 * math.pi * f_expected, m, d, k, 10.0)
+    assert at_res.phase_rad == pytest.approx(math.pi / 2, abs=1e-9)
+    assert at_res.stroke_m == pytest.approx(10.0 / (d * 2 * math.pi * f_expected), rel=1e-9)
+
+
+def test_motor_power_equals_mean_force_times_velocity():
+    w, m, d, k, kf = 2 * math.pi * 50, 1.0, 5.0, 40000.0, 30.0
+    r = motor.stroke_response(1.5, w, m, d, k, kf)
+    t = np.linspace(0, 2 * math.pi / w, 4000, endpoint=False)
+    force = kf * 1.5 * np.sin(w * t)
+    vel = r.stroke_m * w * np.cos(w * t - r.phase_rad)
+    mech = float(np.mean(force * vel))
+    assert motor.electrical_power_w(1.5, 0.0, r.stroke_m, w, d) == pytest.approx(mech, rel=1e-6)
+
+
+def test_cycle_is_carnot_and_gas_damping_carries_the_work():
+    g = cycle.geometry(PARAMS)
+    gc = cycle.gas_coefficients(g, 305.0, 150.0)
+    assert gc.lift_j_per_m2 / gc.work_j_per_m2 == pytest.approx(150.0 / 305.0, rel=1e-12)
+    assert math.pi * gc.gas_damping_n_s_per_m * g.omega_rad_s == pytest.approx(gc.work_j_per_m2, rel=1e-12)
+
+
+def test_gas_spring_softens_as_the_tip_cools():
+    g = cycle.geometry(PARAMS)
+    ks = [cycle.gas_coefficients(g, 300.0, t).gas_spring_n_per_m for t in (300.0, 250.0, 200.0, 150.0, 100.0)]
+    assert all(a > b for a, b in itertools.pairwise(ks))
+
+
+def test_pv_loop_area_matches_linearised_net_work():
+    g = cycle.geometry(PARAMS)
+    op = steady_operating_point(PARAMS, 1.55)
+    v, p, v_c, _ = cycle.pv_loop(g, op.stroke_m, op.hot_tip_k, op.cold_tip_k, 2000)
+    dv = np.roll(v, -1) - v
+    area = float(np.sum(0.5 * (p + np.roll(p, -1)) * dv))
+    assert abs(area) == pytest.approx(op.net_cycle_work_j, rel=0.05)
+    w_c = -float(np.sum(0.5 * (p + np.roll(p, -1)) * (np.roll(v_c, -1) - v_c)))
+    assert w_c == pytest.approx(op.cycle_work_j, rel=0.05)
+
+
+def test_regenerator_balances_and_loses_one_minus_effectiveness():
+    rx = regenerator.exchange(0.98, 1e-3, 20.786, 300.0, 150.0, 20.0)
+    gas = 1e-3 * 20.786 * 150.0
+    assert rx.stored_j == pytest.approx(0.98 * gas, rel=1e-12)
+    assert rx.released_j == pytest.approx(rx.stored_j, rel=1e-12)
+    assert rx.loss_j == pytest.approx(0.02 * gas, rel=1e-12)
+    assert rx.matrix_hot_k - rx.matrix_cold_k == pytest.approx(rx.stored_j / 20.0, rel=1e-12)
+    assert regenerator.exchange(1.0, 1e-3, 20.786, 300.0, 150.0, 20.0).loss_j == 0.0
+    assert regenerator.log_mean_k(300.0, 150.0) == pytest.approx(150.0 / math.log(2.0), rel=1e-12)
+
+
+@pytest.mark.parametrize("current_a", [1.48, 1.55, 1.69, 1.83, 2.2])
+def test_steady_state_energy_balance_closes(current_a):
+    op = steady_operating_point(PARAMS, current_a, 0.1)
+    assert abs(op.load_w + op.leak_w - op.lift_w) <= 0.01 * op.lift_w
+    # machine: electrical input + heat lifted = heat rejected at the warm end (within 1 %)
+    assert op.input_power_w + op.lift_w == pytest.approx(op.rejected_heat_w, rel=0.01)
+    # hot end: rejected heat leaves through the rejection conductance
+    g_rej = PARAMS.hot_tip__rejection_conductance_w_per_k
+    assert g_rej * (op.hot_tip_k - PARAMS.cold_tip__ambient_k) == pytest.approx(op.rejected_heat_w, rel=0.01)
+
+
+def test_operating_point_is_finite_over_the_input_range():
+    for te in (2.0, 20.0, 77.0, 150.0, 300.0, 400.0):
+        for i in (0.0, 0.01, 1.5, PARAMS.drive__max_current_a):
+            op = operating_point(PARAMS, i, 0.0, te, 300.0)
+            assert all(math.isfinite(getattr(op, f)) for f in ("stroke_m", "lift_w", "input_power_w"))

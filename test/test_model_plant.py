@@ -1,0 +1,177 @@
+"""Plant API: fast path vs per-cycle model vs solve_ivp, step-size independence, bad input, telemetry, params."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cryocooler_ros.errors import ConfigError, RangeError
+from cryocooler_ros.model.params import PLANT_PARAMS, PlantParams
+from cryocooler_ros.model.plant import Plant, cooldown_solve_ivp
+from cryocooler_ros.model.steady_state import current_for_cold_tip, load_line_fold, steady_state
+
+ROOT = Path(__file__).resolve().parent.parent
+YAML = ROOT / "config" / "plant.yaml"
+PARAMS = PlantParams.load(YAML)
+#: Steepest accepted -dT/dI of the load line (K/A): the calibration's monotonicity bound, with 1/3 margin.
+MAX_LOAD_LINE_SLOPE_K_PER_A = 400.0
+
+TELEMETRY_KEYS = {"cold_tip_k", "hot_tip_k", "stroke_m", "input_power_w", "pressure_swing_pa", "swept_volume_m3",
+                  "cycle_work_j", "rejected_heat_w", "lift_w", "leak_w", "current_a", "load_w", "sensor_mount_k",
+                  "time_s"}
+
+
+def test_telemetry_has_the_documented_keys_and_is_finite():
+    plant = Plant(PARAMS)
+    plant.advance(1.0, 1.6, 0.1)
+    tm = plant.telemetry()
+    assert set(tm) >= TELEMETRY_KEYS
+    assert all(math.isfinite(v) for v in tm.values())
+    assert tm["time_s"] == pytest.approx(1.0)
+    assert tm["current_a"] == 1.6 and tm["load_w"] == 0.1
+
+
+def test_fast_path_matches_per_cycle_model_over_a_cooldown_minute():
+    a, b = Plant(PARAMS), Plant(PARAMS)
+    a.advance(60.0, 1.8, 0.0)
+    hist = b.advance_cycles(3000, 1.8, 0.0)
+    assert b.time_s == pytest.approx(60.0)
+    assert len(hist.cold_tip_k) == 3000
+    for x, y in zip(a.state, b.state, strict=True):
+        assert x == pytest.approx(y, abs=0.05)
+    assert hist.cold_tip_k[-1] == pytest.approx(b.state[0])
+    assert np.all(np.diff(hist.cold_tip_k) < 0)  # cooling from 300 K
+
+
+def test_fast_path_is_independent_of_the_caller_step():
+    a, b = Plant(PARAMS, 200.0), Plant(PARAMS, 200.0)
+    a.advance(60.0, 1.7, 0.2)
+    for _ in range(600):
+        b.advance(0.1, 1.7, 0.2)
+    for x, y in zip(a.state, b.state, strict=True):
+        assert x == pytest.approx(y, abs=1e-4)
+    c = Plant(PARAMS, 200.0)
+    for _ in range(1000):
+        c.advance(0.001, 1.7, 0.2)
+    d = Plant(PARAMS, 200.0)
+    d.advance(1.0, 1.7, 0.2)
+    assert c.state[0] == pytest.approx(d.state[0], abs=1e-6)
+
+
+def test_fast_path_agrees_with_solve_ivp():
+    t, y = cooldown_solve_ivp(PARAMS, 1.8, 600.0, n_out=61)
+    plant = Plant(PARAMS)
+    for k in range(1, len(t)):
+        plant.advance(t[k] - t[k - 1], 1.8, 0.0)
+        assert plant.state[0] == pytest.approx(y[0, k], abs=5e-3)
+
+
+@pytest.mark.parametrize(("dt", "i", "q"), [(float("nan"), 1.5, 0.0), (1.0, -0.1, 0.0), (1.0, 99.0, 0.0),
+                                            (1.0, 1.5, float("inf")), (-1.0, 1.5, 0.0), (1.0, 1.5, -1.0)])
+def test_bad_inputs_raise_and_leave_state_unchanged(dt, i, q):
+    plant = Plant(PARAMS)
+    plant.advance(5.0, 1.5, 0.0)
+    before = (plant.state, plant.time_s)
+    with pytest.raises(RangeError):
+        plant.advance(dt, i, q)
+    assert (plant.state, plant.time_s) == before
+
+
+def test_no_temperature_below_zero_or_nan_at_range_extremes():
+    for i in (0.0, PARAMS.drive__max_current_a):
+        for q in (0.0, PARAMS.drive__max_load_w):
+            plant = Plant(PARAMS)
+            plant.advance(3600.0, i, q)
+            assert all(math.isfinite(s) and s > 0.0 for s in plant.state)
+
+
+def test_pv_loop_shape():
+    plant = Plant(PARAMS, 151.0)
+    plant.advance(0.1, 1.55, 0.0)
+    v, p = plant.pv_loop(100)
+    assert v.shape == p.shape == (100,)
+    assert np.all(p > 0)
+    assert np.ptp(p) == pytest.approx(plant.telemetry()["pressure_swing_pa"], rel=0.1)
+
+
+def test_steady_state_dict_and_load_line():
+    r = steady_state(PARAMS, 1.6, 0.0)
+    assert set(r) >= {"current_a", "load_w", "cold_tip_k", "input_power_w", "stroke_m"}
+    warmer = steady_state(PARAMS, 1.6, 0.5)
+    assert warmer["cold_tip_k"] > r["cold_tip_k"]
+    with pytest.raises(RangeError):
+        steady_state(PARAMS, float("nan"), 0.0)
+
+
+def test_steady_state_decreases_smoothly_with_current():
+    currents = np.linspace(1.3, 2.2, 46)
+    temps = np.array([steady_state(PARAMS, float(i))["cold_tip_k"] for i in currents])
+    slopes = np.diff(temps) / np.diff(currents)
+    assert np.all(slopes < 0)
+    assert np.max(np.abs(np.diff(slopes))) < 0.5 * np.max(np.abs(slopes))  # no jumps (no hysteresis branch)
+
+
+@pytest.mark.parametrize("load_w", [0.0, 0.5])
+def test_load_line_has_no_fold_on_a_fine_current_grid(load_w):
+    # a fold (bistable steady state) shows up as a jump of the warm-start steady state between two grid currents
+    currents = np.arange(0.02, PARAMS.drive__max_current_a + 1e-9, 0.01)
+    temps = np.array([steady_state(PARAMS, float(i), load_w)["cold_tip_k"] for i in currents])
+    slopes = np.diff(temps) / np.diff(currents)
+    assert np.all(slopes < 0.0)
+    assert np.max(-slopes) < MAX_LOAD_LINE_SLOPE_K_PER_A
+    # and the exact criterion: the inverse load line I(T_E) falls monotonically (one steady state per current)
+    assert np.all(load_line_fold(PARAMS, load_w) < 0.0)
+
+
+def test_inverse_load_line_round_trips():
+    for i in (0.8, 1.48, 1.83, 2.5):
+        t = steady_state(PARAMS, i, 0.2)["cold_tip_k"]
+        assert current_for_cold_tip(PARAMS, t, 0.2) == pytest.approx(i, rel=1e-6)
+
+
+def test_fast_path_is_stable_for_long_steps_and_a_fast_sensor_mount():
+    fast_mount = PARAMS.with_values(sensor__mount_time_constant_s=0.05)
+    a, b = Plant(fast_mount), Plant(fast_mount)
+    a.advance(60.0, 1.9, 0.3)
+    for _ in range(6000):
+        b.advance(0.01, 1.9, 0.3)
+    for x, y in zip(a.state, b.state, strict=True):
+        assert math.isfinite(x) and x == pytest.approx(y, abs=1e-4)
+
+
+def test_params_file_ignores_node_shell_keys(tmp_path):
+    text = YAML.read_text().replace("    motor:\n", "    sim:\n      rate_hz: 10.0\n    fault:\n      stuck: false\n"
+                                    "    lockstep: true\n    lockstep_topic: /clock\n    motor:\n")
+    f = tmp_path / "shell.yaml"
+    f.write_text(text)
+    assert PlantParams.load(f) == PARAMS
+
+
+def test_steady_state_is_what_the_dynamics_reach():
+    plant = Plant(PARAMS)
+    plant.advance(3 * 3600.0, 1.69, 0.0)
+    assert plant.state[0] == pytest.approx(steady_state(PARAMS, 1.69)["cold_tip_k"], abs=0.01)
+
+
+def test_params_file_refuses_unknown_and_missing_keys(tmp_path):
+    text = YAML.read_text()
+    bad = tmp_path / "unknown.yaml"
+    bad.write_text(text.replace("    motor:\n", "    motor:\n      bogus_k: 1.0\n"))
+    with pytest.raises(ConfigError, match=r"motor\.bogus_k"):
+        PlantParams.load(bad)
+    missing = tmp_path / "missing.yaml"
+    missing.write_text("\n".join(line for line in text.splitlines() if "moving_mass_kg" not in line))
+    with pytest.raises(ConfigError, match=r"motor\.moving_mass_kg"):
+        PlantParams.load(missing)
+    out_of_range = tmp_path / "range.yaml"
+    out_of_range.write_text(text.replace("effectiveness: 0.98", "effectiveness: 1.5"))
+    with pytest.raises(RangeError, match=r"regenerator\.effectiveness"):
+        PlantParams.load(out_of_range)
+
+
+def test_every_spec_is_a_dataclass_field_and_round_trips():
+    assert set(PARAMS.to_dict()) == {s.name for s in PLANT_PARAMS}
+    assert PlantParams.from_dict(PARAMS.to_dict()) == PARAMS

@@ -9,10 +9,10 @@ from __future__ import annotations
 import os
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
-import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
@@ -23,11 +23,12 @@ REPO = Path(__file__).resolve().parent.parent
 
 def in_private_netns() -> bool:
     """True when the only network interface is ``lo`` and discovery is confined to localhost."""
-    try:
-        ifaces = sorted(os.listdir("/sys/class/net"))
-    except OSError:
-        return False
-    return ifaces == ["lo"] and os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == "LOCALHOST"
+    return interfaces() == ["lo"] and os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == "LOCALHOST"
+
+
+def interfaces() -> list[str]:
+    """Network interfaces of this process's network namespace (netlink; /sys may show the host's)."""
+    return sorted(name for _, name in socket.if_nameindex())
 
 
 def pytest_configure(config: pytest.Config) -> None:

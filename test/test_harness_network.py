@@ -3,11 +3,12 @@
 import os
 
 import pytest
+from conftest import interfaces
 
 
 @pytest.mark.ros
 def test_namespace_has_only_loopback():
-    assert sorted(os.listdir("/sys/class/net")) == ["lo"]
+    assert interfaces() == ["lo"]
     assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert 0 <= int(os.environ["ROS_DOMAIN_ID"]) <= 101
     assert os.environ["ROS_LOG_DIR"].startswith(os.environ.get("TMPDIR", "/tmp"))
@@ -15,7 +16,7 @@ def test_namespace_has_only_loopback():
 
 @pytest.mark.ros
 def test_loopback_is_up():
-    with open("/sys/class/net/lo/operstate") as fh:
-        state = fh.read().strip()
-    # lo reports "unknown" when up (no carrier concept); "down" when not brought up
-    assert state in {"unknown", "up"}
+    import subprocess
+
+    out = subprocess.run(["ip", "-o", "link", "show", "lo"], capture_output=True, text=True, check=True).stdout
+    assert "UP" in out.split("<", 1)[1].split(">", 1)[0].split(",")

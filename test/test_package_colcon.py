@@ -42,7 +42,8 @@ def _ros2_run_path(ws: Path, exe: str) -> tuple[Path, dict[str, str]]:
     prefix = ws / "install" / "cryocooler_ros"
     env = dict(os.environ)
     env["AMENT_PREFIX_PATH"] = f"{prefix}:{env.get('AMENT_PREFIX_PATH', '')}"
-    env["PYTHONPATH"] = f"{prefix / 'lib' / f'python{sys.version_info.major}.{sys.version_info.minor}' / 'site-packages'}"
+    pyver = f"python{sys.version_info.major}.{sys.version_info.minor}"
+    env["PYTHONPATH"] = str(prefix / "lib" / pyver / "site-packages")
     code = (
         "from ament_index_python.packages import get_package_prefix; import os, sys;"
         "print(os.path.join(get_package_prefix('cryocooler_ros'), 'lib', 'cryocooler_ros', sys.argv[1]))"

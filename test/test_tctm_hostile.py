@@ -149,8 +149,10 @@ def test_burst_of_1000_tcs(seed, hostile, temps):
     g = GatewayCore(P, D)
     expect = {"sequence": 0, "accepted": 0, "rejected": 0}
     hk_seq = 0
+    verdicts = {True: 0, False: 0}
     for i, (name, value) in enumerate(burst):
         check_one(g, name, value, expect)
+        verdicts[g.dispatcher.last.accepted] += 1
         temp = temps[i % len(temps)]
         if temp is not None:
             g.on_sample(float(i), {"cold_tip_k": temp, "current_a": 1.0, "saturated": False})
@@ -162,5 +164,5 @@ def test_burst_of_1000_tcs(seed, hostile, temps):
                 expect["accepted"], expect["rejected"], expect["sequence"])
             assert hk["health"] in ("OK", "WARN", "ERROR", "STALE")
     assert expect["sequence"] == len(burst) == 1000
-    assert expect["accepted"] > 0 and expect["rejected"] > 0
+    assert verdicts[True] > 0 and verdicts[False] > 0  # the burst exercised both outcomes
     assert all(e.name in D.events for e in g.pop_events())

@@ -31,6 +31,7 @@ HELP = "send a telecommand (or run a TC script) through the tctm_gateway and pri
 
 GATEWAY = "tctm_gateway"
 HOUSEKEEPING_TOPIC = "/cryocooler/tm/housekeeping"
+EVENTS_TOPIC = "/cryocooler/events"
 EXIT_REJECTED = 1
 EXIT_USAGE = 2
 EXIT_UNREACHABLE = 3
@@ -94,10 +95,65 @@ def send_tc(client: Any, dictionary: TcTmDictionary, name: str, raw: Any = None,
         resp = client.call(Trigger, f"/{gw}/{name}", Trigger.Request(), timeout_s)
         accepted, reason = bool(resp.success), str(resp.message)
     else:
+        events = _EventWatch(client, timeout_s)
         results = client.set_parameters(gw, {name: typed_value(dictionary, name, raw)}, timeout_s)
         accepted, reason = bool(results[0].successful), str(results[0].reason)
+        if accepted and parse_reason(reason)[0] is None:
+            # rclpy replaces an accepted SetParametersResult by a fresh one, dropping the gateway's "#<seq>
+            # accepted" reason; the sequence is recovered from the gateway's TC_ACCEPTED event.
+            seq = events.accepted_sequence(name, timeout_s)
+            if seq is not None:
+                reason = f"#{seq} accepted"
+        events.close()
     sequence, _ = parse_reason(reason)
     return {"command": name, "accepted": accepted, "reason": reason, "sequence": sequence}
+
+
+class _EventWatch:
+    """The gateway's TC events (``/cryocooler/events``, transient-local history included) around one TC."""
+
+    SETTLE_S = 0.3  # wall time for the event history to arrive before the TC is sent
+
+    def __init__(self, client: Any, timeout_s: float) -> None:
+        from diagnostic_msgs.msg import DiagnosticStatus
+
+        from ..ros.qos import EVENTS
+
+        self.client = client
+        self.box: list[Any] = []
+        self.sub = client.node.create_subscription(DiagnosticStatus, EVENTS_TOPIC, self.box.append, EVENTS)
+        if client.wait_for_publisher(EVENTS_TOPIC, timeout_s):
+            client.spin_for(self.SETTLE_S)
+        self.baseline = max((s for _, _, s in self._tc_events()), default=0)
+
+    def _tc_events(self) -> list[tuple[str, str, int]]:
+        from ..nodes.common import parse_state
+
+        out = []
+        for msg in self.box:
+            if msg.name in ("TC_ACCEPTED", "TC_REJECTED"):
+                v = parse_state(msg)
+                if isinstance(v.get("sequence"), float):
+                    out.append((msg.name, str(v.get("command")), int(v["sequence"])))
+        return out
+
+    def accepted_sequence(self, name: str, timeout_s: float) -> int | None:
+        """The sequence of the newest TC_ACCEPTED event of ``name`` issued after the TC was sent, if any."""
+        def mine() -> list[int]:
+            return [s for e, c, s in self._tc_events() if e == "TC_ACCEPTED" and c == name and s > self.baseline]
+
+        try:
+            if not self.client.spin_until(lambda: bool(mine()), timeout_s):
+                return None
+            self.client.spin_for(0.05)
+            return max(mine())
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        if self.sub is not None:
+            self.client.node.destroy_subscription(self.sub)
+            self.sub = None
 
 
 def format_verification(result: dict[str, Any], value: Any = None) -> str:
@@ -161,28 +217,29 @@ def run_script(client: Any, dictionary: TcTmDictionary, path: str, gateway: str 
             continue
         while not runner.done:
             actions = runner.step(t, packet)
+            rel = t - (runner.start_s if runner.start_s is not None else t)
             tcs = []
             for action in actions:
                 if action.kind == "tc":
                     tcs.append(action)
                 else:
-                    print(f"t={t:g} s {action.kind}: {action.message}", file=out, flush=True)
+                    print(f"t={rel:.1f} s {action.kind}: {action.message}", file=out, flush=True)
             if not tcs:
                 break
             action = tcs[0]
             try:
                 res = send_tc(client, dictionary, action.command, action.value, gateway, timeout_s)
             except TimeoutError as exc:
-                print(f"t={t:g} s error: {exc}", file=out, flush=True)
+                print(f"t={rel:.1f} s error: {exc}", file=out, flush=True)
                 return EXIT_UNREACHABLE
-            print(f"t={t:g} s {format_verification(res, action.value)}", file=out, flush=True)
+            print(f"t={rel:.1f} s {format_verification(res, action.value)}", file=out, flush=True)
             _, why = parse_reason(res["reason"])
             result = TcResult(action.command, res["accepted"], why, -1 if res["sequence"] is None else res["sequence"],
                               typed_value(dictionary, action.command, action.value) if res["accepted"] else None,
                               "OK" if res["accepted"] else "REJECTED")
             for follow in runner.report(result, t):
                 if follow.kind != "tc_result":
-                    print(f"t={t:g} s {follow.kind}: {follow.message}", file=out, flush=True)
+                    print(f"t={rel:.1f} s {follow.kind}: {follow.message}", file=out, flush=True)
     return 0 if runner.ok else EXIT_REJECTED
 
 

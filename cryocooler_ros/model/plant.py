@@ -7,7 +7,8 @@ and the coil current through eq 1 (:mod:`.motor`) and the cycle (:mod:`.cycle`, 
 
 - Per-cycle model: one explicit update per drive cycle (``dt = 1/f``), as the paper's S-function, recording stroke,
   pressure swing, swept volume, cycle work, rejected heat, tip temperatures and input power for every cycle.
-- Fast path: classical RK4 on the same right-hand side with sub-steps of at most ``simulation.max_step_s``; exact
+- Fast path: classical RK4 on the same right-hand side with sub-steps of at most ``simulation.max_step_s`` and half
+  the fastest slow time constant (:func:`max_substep_s`); exact
   for any ``dt_s`` from 1 ms to minutes (the step only splits, never grows). Checked against the per-cycle model in
   the tests.
 """
@@ -23,7 +24,8 @@ from ..errors import RangeError
 from . import coldtip, cycle, motor, regenerator
 from .params import PlantParams
 
-__all__ = ["CycleHistory", "OperatingPoint", "Plant", "check_inputs", "cooldown_solve_ivp", "operating_point"]
+__all__ = ["CycleHistory", "OperatingPoint", "Plant", "check_inputs", "cooldown_solve_ivp", "max_substep_s",
+           "operating_point"]
 
 _MIN_K = 1.0
 #: Largest fast-path sub-step as a fraction of the fastest slow-state time constant (see :func:`max_substep_s`).

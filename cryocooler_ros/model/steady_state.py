@@ -77,7 +77,7 @@ def steady_state(p: PlantParams, current_a: float, load_w: float = 0.0) -> dict[
 def current_for_cold_tip(p: PlantParams, cold_tip_k: float, load_w: float = 0.0,
                          g: cycle.Geometry | None = None) -> float:
     """The inverse load line: the coil current (A) whose steady state at ``load_w`` has the cold tip at
-    ``cold_tip_k`` (below ambient).
+    ``cold_tip_k`` (below the undriven tip ``T_ab + Q_ab / (h A_s)``).
 
     For a given ``T_E`` the cold-tip balance is a quadratic in the stroke (gross lift ``a X^2`` minus the
     regenerator loss ``b X`` equals load plus leak); eq 1 then gives the current for that stroke. The hot tip is
@@ -86,12 +86,14 @@ def current_for_cold_tip(p: PlantParams, cold_tip_k: float, load_w: float = 0.0,
     """
     g = cycle.geometry(p) if g is None else g
     t_a = p.cold_tip__ambient_k
-    if not math.isfinite(cold_tip_k) or not _T_LOW_K <= cold_tip_k < t_a:
-        raise RangeError(f"cold_tip_k: {cold_tip_k!r} is outside [{_T_LOW_K:g}, {t_a:g}) K")
+    conductance = p.cold_tip__h_w_per_m2_k * p.cold_tip__leak_area_m2
+    need = load_w + conductance * (t_a - cold_tip_k) if math.isfinite(cold_tip_k) else math.nan
+    if not cold_tip_k >= _T_LOW_K or not need > 0.0:
+        t_top = t_a + load_w / conductance if conductance > 0.0 else math.inf
+        raise RangeError(f"cold_tip_k: {cold_tip_k!r} is outside [{_T_LOW_K:g}, {t_top:g}) K (the tip with no drive)")
     f = p.drive__frequency_hz
     w = g.omega_rad_s
     force_per_a = p.motor__coil_length_m * p.motor__flux_density_t
-    need = load_w + p.cold_tip__h_w_per_m2_k * p.cold_tip__leak_area_m2 * (t_a - cold_tip_k)
     t_c = t_a
     current = 0.0
     for _ in range(_HOT_TIP_ITERATIONS):

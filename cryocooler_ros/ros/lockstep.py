@@ -181,10 +181,7 @@ class Participant:
     def _matched(self) -> bool:
         if self._tick_sub.get_publisher_count() < 1 or self._ack_pub.get_subscription_count() < 1:
             return False
-        for full, sub in self._subs:
-            if sub.get_publisher_count() < self._expected_publishers[full]:
-                return False
-        return True
+        return all(sub.get_publisher_count() >= self._expected_publishers[full] for full, sub in self._subs)
 
     def _ack_items(self, t_ns: int) -> dict[str, Any]:
         nxt = self.schedule.next_due_ns(t_ns + 1) if self._started else self.schedule.next_due_ns(0)

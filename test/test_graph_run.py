@@ -1,0 +1,63 @@
+"""The running graph over real processes and DDS, in lock-step simulated time (issue 7)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+import pytest
+from conftest import executable
+
+from cryocooler_ros.recording import mcap_summary, read_csv_channels
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+
+def _run(scenario: str, out: Path, timeout_s: float = 240.0) -> dict:
+    proc = subprocess.run([executable("cryocooler"), "run", scenario, "--out", str(out), "--json", "--quiet"],
+                          capture_output=True, text=True, timeout=timeout_s)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return json.loads(proc.stdout)
+
+
+@pytest.fixture(scope="module")
+def two_runs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, dict]:
+    a, b = tmp_path_factory.mktemp("run_a"), tmp_path_factory.mktemp("run_b")
+    summary = _run("smoke_short", a)
+    _run("smoke_short", b)
+    return a, b, summary
+
+
+def test_scenario_completes_and_controls(two_runs):
+    a, _, summary = two_runs
+    assert summary["completed"] is True
+    assert summary["sim_time_s"] >= 599.0
+    ch = read_csv_channels(a / "housekeeping.csv")
+    t, temp, mode = ch["time_s"], ch["cold_tip_k"], ch["mode"]
+    assert len(t) >= 590
+    assert "IMAGING" in set(mode)
+    # closed loop holds the set-point before the step and follows the step to 143 K afterwards
+    before = (t > 200) & (t < 300)
+    after = (t > 420) & (t < 450)
+    assert abs(temp[before].mean() - 145.0) < 0.1
+    assert abs(temp[after].mean() - 143.0) < 0.2
+    assert any(p.endswith(".png") for p in summary["files"]["plots"].split(", "))
+
+
+def test_two_runs_record_identical_data(two_runs):
+    a, b, _ = two_runs
+    assert (a / "housekeeping.csv").read_bytes() == (b / "housekeeping.csv").read_bytes()
+
+
+def test_recording_has_every_topic_without_gaps(two_runs):
+    a, _, _ = two_runs
+    summary = mcap_summary(a / "recording.mcap")
+    topics = summary["topics"]
+    for topic in ("/cryocooler/sensor/temperature", "/cryocooler/cmd/current_a", "/cryocooler/load/heat_w",
+                  "/cryocooler/plant/state", "/cryocooler/controller/state", "/diagnostics",
+                  "/cryocooler/tm/housekeeping"):
+        assert topics[topic]["message_count"] > 0, topic
+    ch = read_csv_channels(a / "housekeeping.csv")
+    seq = ch["sequence"]
+    assert list(seq) == list(range(int(seq[0]), int(seq[0]) + len(seq))), "housekeeping sequence has a gap"

@@ -7,6 +7,7 @@ through the package's installed data otherwise; never through a path relative to
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -24,7 +25,8 @@ __all__ = ["config_path", "load_node_params", "read_yaml", "share_dir"]
 def share_dir() -> Path:
     """The package's share directory (``.../share/cryocooler_ros``).
 
-    Order: ``CRYOCOOLER_SHARE_DIR`` (for tests), the ament index, then the source checkout next to this file.
+    Order: ``CRYOCOOLER_SHARE_DIR`` (explicit override), the ament index, then the installing environment's
+    ``share/`` (a plain ``pip install``).
     """
     env = os.environ.get("CRYOCOOLER_SHARE_DIR")
     if env:
@@ -38,10 +40,11 @@ def share_dir() -> Path:
             pass
     except ImportError:  # pragma: no cover - ament_index_python ships with rclpy
         pass
-    here = Path(__file__).resolve().parent.parent
-    if (here / "config").is_dir() and (here / "package.xml").is_file():
-        return here
-    raise ConfigError(f"cannot find the {PACKAGE} share directory (not installed, no source checkout)")
+    prefix = Path(sys.prefix) / "share" / PACKAGE  # `pip install .` puts data_files under the environment
+    if (prefix / "package.xml").is_file():
+        return prefix
+    raise ConfigError(f"cannot find the {PACKAGE} share directory: install the package (scripts/setup_env.sh) "
+                      "or set AMENT_PREFIX_PATH / CRYOCOOLER_SHARE_DIR")
 
 
 def config_path(name: str) -> Path:

@@ -38,8 +38,8 @@ def test_scenario_completes_and_controls(two_runs):
     assert len(t) >= 590
     assert "IMAGING" in set(mode)
     # closed loop holds the set-point before the step and follows the step to 143 K afterwards
-    before = (t > 100) & (t < 150)
-    after = (t > 400) & (t < 450)
+    before = (t > 250) & (t < 300)
+    after = (t > 520) & (t < 555)
     assert abs(temp[before].mean() - 145.0) < 0.1
     assert abs(temp[after].mean() - 143.0) < 0.2
     assert any(p.endswith(".png") for p in summary["files"]["plots"].split(", "))

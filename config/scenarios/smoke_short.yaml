@@ -8,9 +8,9 @@ initial_state: {cold_tip_k: 146.0, mode: "OFF"}
 tc_script:
   - {at_s: 0.0, tc: setpoint_k, value: 145.0}
   - {at_s: 0.0, tc: mode, value: COOLDOWN}
-  - {at_s: 150.0, tc: setpoint_k, value: 143.0}
+  - {at_s: 300.0, tc: setpoint_k, value: 143.0}
 load:
-  - {at_s: 450.0, profile: table2_pulse_220p5mw}
+  - {at_s: 560.0, profile: table2_pulse_220p5mw}
 plant: {sensor_noise: true, seed: 3}
 record:
   topics: all

@@ -157,7 +157,8 @@ class TcTmDictionary:
 
 
 # ---------------------------------------------------------------------------------------------------------------
-def _check_keys(entry: Any, allowed: set[str], required: set[str], where: str) -> None:
+def check_keys(entry: Any, allowed: set[str], required: set[str], where: str) -> None:
+    """Refuse a non-mapping, unknown keys or missing keys, naming them and ``where`` (ConfigError)."""
     if not isinstance(entry, Mapping):
         raise ConfigError(f"{where}: expected a mapping, got {type(entry).__name__}")
     bad = sorted(str(k) for k in entry if k not in allowed)
@@ -212,7 +213,7 @@ def _name(entry: Mapping[str, Any], where: str, seen: set[str]) -> str:
 
 
 def _parse_tc(entry: Any, where: str, seen: set[str]) -> TcDef:
-    _check_keys(entry, _TC_KEYS, _TC_REQUIRED, where)
+    check_keys(entry, _TC_KEYS, _TC_REQUIRED, where)
     name = _name(entry, where, seen)
     where = f"{where} ({name})"
     kind = _str(entry, "type", where)
@@ -251,7 +252,7 @@ def _parse_tc(entry: Any, where: str, seen: set[str]) -> TcDef:
 
 
 def _parse_tm(entry: Any, where: str, seen: set[str]) -> TmChannelDef:
-    _check_keys(entry, _TM_KEYS, _TM_REQUIRED, where)
+    check_keys(entry, _TM_KEYS, _TM_REQUIRED, where)
     name = _name(entry, where, seen)
     where = f"{where} ({name})"
     kind = _str(entry, "type", where)
@@ -269,7 +270,7 @@ def _parse_tm(entry: Any, where: str, seen: set[str]) -> TmChannelDef:
 
 
 def _parse_event(entry: Any, where: str, seen: set[str]) -> EventDef:
-    _check_keys(entry, _EV_KEYS, _EV_KEYS, where)
+    check_keys(entry, _EV_KEYS, _EV_KEYS, where)
     name = _name(entry, where, seen)
     where = f"{where} ({name})"
     severity = _str(entry, "severity", where)
@@ -304,7 +305,7 @@ def _section(data: Mapping[str, Any], key: str, parse: Any, where: str) -> dict[
 
 def parse_dictionary(data: Any, source: str = "<dictionary>") -> TcTmDictionary:
     """Validate an already-parsed dictionary document (see :func:`load_dictionary`)."""
-    _check_keys(data, _TOP_KEYS, _TOP_KEYS, source)
+    check_keys(data, _TOP_KEYS, _TOP_KEYS, source)
     if data["version"] != 1 or isinstance(data["version"], bool):
         raise ConfigError(f"{source}.version: only version 1 is known, got {data['version']!r}")
     modes = _str_list(data, "modes", source)

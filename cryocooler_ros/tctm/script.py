@@ -33,7 +33,7 @@ from typing import Any
 
 from ..config import read_yaml
 from ..errors import ConfigError
-from .dictionary import TcTmDictionary
+from .dictionary import TcTmDictionary, check_keys
 from .verification import TcResult
 
 __all__ = ["Action", "Condition", "ScriptRunner", "TcScript", "TcStep", "WaitStep", "load_script", "parse_condition",
@@ -171,17 +171,6 @@ _WAIT_STEP_KEYS = {"wait", "comment"}
 _WAIT_KEYS = {"until", "for_s", "timeout_s", "on_timeout"}
 
 
-def _keys(entry: Any, allowed: set[str], required: set[str], where: str) -> None:
-    if not isinstance(entry, Mapping):
-        raise ConfigError(f"{where}: expected a mapping, got {type(entry).__name__} {entry!r}")
-    bad = sorted(str(k) for k in entry if k not in allowed)
-    if bad:
-        raise ConfigError(f"{where}: unknown key(s) {', '.join(bad)}; allowed: {', '.join(sorted(allowed))}")
-    missing = sorted(required - set(entry))
-    if missing:
-        raise ConfigError(f"{where}: missing key(s) {', '.join(missing)}")
-
-
 def _seconds(entry: Mapping[str, Any], key: str, where: str, default: float | None = None) -> float | None:
     value = entry.get(key, default)
     if value is None:
@@ -207,7 +196,7 @@ def _comment(entry: Mapping[str, Any], where: str) -> str:
 
 def parse_script(data: Any, dictionary: TcTmDictionary | None = None, source: str = "<script>") -> TcScript:
     """Validate a parsed script document; with ``dictionary``, TC names and channels are checked against it."""
-    _keys(data, _TOP, {"steps"}, source)
+    check_keys(data, _TOP, {"steps"}, source)
     default_reject = _policy(data, "on_reject", source, "stop")
     steps_raw = data["steps"]
     if not isinstance(steps_raw, list) or not steps_raw:
@@ -217,15 +206,15 @@ def parse_script(data: Any, dictionary: TcTmDictionary | None = None, source: st
     for i, entry in enumerate(steps_raw):
         where = f"{source}: steps[{i}]"
         if isinstance(entry, Mapping) and "wait" in entry:
-            _keys(entry, _WAIT_STEP_KEYS, {"wait"}, where)
+            check_keys(entry, _WAIT_STEP_KEYS, {"wait"}, where)
             w = entry["wait"]
-            _keys(w, _WAIT_KEYS, {"until", "timeout_s"}, f"{where}.wait")
+            check_keys(w, _WAIT_KEYS, {"until", "timeout_s"}, f"{where}.wait")
             until = parse_condition(w["until"], channels, f"{where}.wait.until")
             steps.append(WaitStep(until, _seconds(w, "timeout_s", f"{where}.wait"),
                                   _seconds(w, "for_s", f"{where}.wait", 0.0),
                                   _policy(w, "on_timeout", f"{where}.wait", "stop"), _comment(entry, where)))
             continue
-        _keys(entry, _TC_KEYS, {"tc"}, where)
+        check_keys(entry, _TC_KEYS, {"tc"}, where)
         name = entry["tc"]
         if not isinstance(name, str) or (dictionary is not None and name not in dictionary.telecommands):
             known = f"; known: {', '.join(dictionary.telecommands)}" if dictionary else ""

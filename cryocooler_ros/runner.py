@@ -45,7 +45,7 @@ def _type_name(cls: type) -> str:
 
 
 def recorded_topics() -> dict[str, type]:
-    """Every topic of the graph with its message type."""
+    """Every topic of the graph with its message type (the lock-step protocol's own topics excepted)."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import Temperature
@@ -53,14 +53,13 @@ def recorded_topics() -> dict[str, type]:
 
     from .nodes.common import TOPICS
     from .nodes.tctm_gateway import TYPED_CHANNELS
-    from .ros.lockstep import ACK_TOPIC, TICK_TOPIC
 
     topics: dict[str, type] = {
         TOPICS["temperature"]: Temperature, TOPICS["current_cmd"]: Float64, TOPICS["load"]: Float64,
         TOPICS["plant_state"]: DiagnosticStatus, TOPICS["controller_state"]: DiagnosticStatus,
         TOPICS["load_state"]: DiagnosticStatus, TOPICS["events"]: DiagnosticStatus,
         TOPICS["diagnostics"]: DiagnosticArray, "/cryocooler/tm/housekeeping": DiagnosticStatus,
-        "/clock": Clock, TICK_TOPIC: DiagnosticStatus, ACK_TOPIC: DiagnosticStatus,
+        "/clock": Clock,
     }
     topics.update({f"/cryocooler/tm/{ch}": t for ch, t in TYPED_CHANNELS.items()})
     return topics

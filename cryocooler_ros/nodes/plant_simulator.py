@@ -33,8 +33,10 @@ from .common import KELVIN_OFFSET, LOCKSTEP_SPEC, TOPICS, state_message
 NAME = "plant_simulator"
 
 SIM_SPECS = (
-    ParamSpec("sim.sensor_rate_hz", "float", 5.0, "diode readout rate", "Hz", 0.01, 1000.0, read_only=True),
-    ParamSpec("sim.state_rate_hz", "float", 1.0, "plant state publication rate", "Hz", 0.01, 1000.0,
+    ParamSpec("sim.sensor_period_s", "float", 0.6, "diode readout period (the controller samples the latest reading "
+              "every sample_period_s; 0.6 s = two readouts per 1.2 s control period)", "s", 0.001, 100.0,
+              read_only=True),
+    ParamSpec("sim.state_period_s", "float", 1.0, "plant state publication period", "s", 0.001, 100.0,
               read_only=True),
     ParamSpec("sim.rate", "float", 0.0, "lock-step pacing as a real-time factor (0 = as fast as possible)", "",
               0.0, 1e6),
@@ -42,6 +44,9 @@ SIM_SPECS = (
               0.0, 1e9, read_only=True),
     ParamSpec("sim.initial_cold_tip_k", "float", 0.0, "initial cold-tip temperature (0 = cold_tip.initial_k)", "K",
               0.0, 600.0, read_only=True),
+    ParamSpec("lockstep.ack_timeout_s", "float", 10.0, "lock-step: a participant silent this long (wall time) at a "
+              "tick it is due at is declared lost and time goes on without it (0 = wait forever)", "s", 0.0, 3600.0,
+              read_only=True),
     ParamSpec("lockstep.participants", "str_array", ["controller", "load_injector", "tctm_gateway"],
               "lock-step: nodes that must acknowledge each tick they are due at", read_only=True),
 )
@@ -64,14 +69,15 @@ class PlantSimulatorNode(Node):
         self.rejected_inputs = {"current": 0, "load": 0}
         self.last_reading: Any = None
         self.t_ns = 0
-        self.sensor_period_ns = to_ns(1.0 / self.params["sim.sensor_rate_hz"])
-        self.state_period_ns = to_ns(1.0 / self.params["sim.state_rate_hz"])
+        self.sensor_period_ns = to_ns(self.params["sim.sensor_period_s"])
+        self.state_period_ns = to_ns(self.params["sim.state_period_s"])
         lockstep = self.params["lockstep"]
         if lockstep:
             end = self.params["sim.end_time_s"]
             self.master = ClockMaster(
                 self, self.params["lockstep.participants"], self.advance_to, self.next_own_wake,
-                end_ns=to_ns(end) if end > 0 else None, rate=self.params["sim.rate"], on_end=self._on_end)
+                end_ns=to_ns(end) if end > 0 else None, rate=self.params["sim.rate"], on_end=self._on_end,
+                ack_timeout_s=self.params["lockstep.ack_timeout_s"])
             factory = self.master
             self.clock_pub = self.create_publisher(Clock, "/clock", STREAM)
         else:
@@ -85,8 +91,8 @@ class PlantSimulatorNode(Node):
         sub(Float64, TOPICS["load"], self.load_callback)
         if not lockstep:
             self._wall_last_ns = self.get_clock().now().nanoseconds
-            self.create_timer(1.0 / self.params["sim.sensor_rate_hz"], self._realtime_sample)
-            self.create_timer(1.0 / self.params["sim.state_rate_hz"], self.publish_state)
+            self.create_timer(self.params["sim.sensor_period_s"], self._realtime_sample)
+            self.create_timer(self.params["sim.state_period_s"], self.publish_state)
         self.get_logger().info(f"plant up: T_E={self.plant.state[0]:.2f} K, lockstep={lockstep}")
 
     # -- inputs ---------------------------------------------------------------------------------------------

@@ -31,11 +31,17 @@ from rclpy.node import Node
 from ..schedule import NS_PER_S, Schedule, to_s
 from .qos import STREAM
 
-TICK_TOPIC = "/cryocooler/sim/tick"
+TICK_TOPIC = "/cryocooler/sim/tick"  # one sub-topic per participant: /cryocooler/sim/tick/<name>
 ACK_TOPIC = "/cryocooler/sim/ack"
 HELLO_PERIOD_S = 0.2
 
-__all__ = ["ACK_TOPIC", "TICK_TOPIC", "CountingPublisher", "Participant", "decode", "encode"]
+__all__ = ["ACK_TOPIC", "TICK_TOPIC", "ClockMaster", "CountingPublisher", "Participant", "decode", "encode",
+           "tick_topic"]
+
+
+def tick_topic(name: str) -> str:
+    """The tick topic of one participant (only due participants are woken)."""
+    return f"{TICK_TOPIC}/{name}"
 
 
 def encode(name: str, message: str, items: dict[str, Any]) -> DiagnosticStatus:
@@ -101,9 +107,12 @@ class Participant:
         self._last_tick_ns: int | None = None
         self._holds = 0
         self._ack_waiting: int | None = None
+        self._deferred: list[tuple[Any, Any]] = []
+        self._pending_t_ns: int | None = None
         self.now_ns = 0
         if lockstep:
-            self._tick_sub = node.create_subscription(DiagnosticStatus, TICK_TOPIC, self._tick_callback, STREAM)
+            self._tick_sub = node.create_subscription(DiagnosticStatus, tick_topic(name), self._tick_callback,
+                                                      STREAM)
             self._ack_pub = node.create_publisher(DiagnosticStatus, ACK_TOPIC, STREAM)
             wall = Clock(clock_type=ClockType.STEADY_TIME)
             self._hello_timer = node.create_timer(HELLO_PERIOD_S, self._hello_callback, clock=wall)
@@ -161,6 +170,28 @@ class Participant:
         ns = self.now_ns if self.lockstep else self.node.get_clock().now().nanoseconds
         return Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
 
+    def publish_after_ack(self, publisher: Any, msg: Any) -> None:
+        """Publish ``msg`` right after this tick's ack instead of before it (telemetry nobody in the loop reads).
+
+        A counted publisher's count is taken now, so the ack still announces the message and the recorder waits
+        for it; the plant meanwhile goes on, so the publishing overlaps with the next step. Outside a lock-step
+        tick this publishes at once.
+        """
+        if not self.lockstep or self._pending_t_ns is None:
+            publisher.publish(msg)
+            return
+        if isinstance(publisher, CountingPublisher):
+            publisher.count += 1
+            self._deferred.append((publisher._pub, msg))
+        else:
+            self._deferred.append((publisher, msg))
+
+    def _send_ack(self, t_ns: int) -> None:
+        self._ack_pub.publish(encode(self.name, "ack", self._ack_items(t_ns)))
+        deferred, self._deferred = self._deferred, []
+        for pub, msg in deferred:
+            pub.publish(msg)
+
     def hold(self) -> None:
         """Delay this tick's ack until :meth:`release` (e.g. until a service call made in the tick returns)."""
         self._holds += 1
@@ -170,7 +201,7 @@ class Participant:
         self._holds = max(0, self._holds - 1)
         if self._holds == 0 and self._ack_waiting is not None:
             t_ns, self._ack_waiting = self._ack_waiting, None
-            self._ack_pub.publish(encode(self.name, "ack", self._ack_items(t_ns)))
+            self._send_ack(t_ns)
 
     def notify_wake_changed(self) -> None:
         """Tell the plant that a wake time changed outside a tick (e.g. a pulse commanded by service)."""
@@ -209,7 +240,13 @@ class Participant:
             self._hello_timer.cancel()
         if phase != self.phase or self.name not in due:
             return
-        self._pending = (t_ns, counts_of(items))
+        counts = counts_of(items)
+        if items.get("join") == self.name:
+            # Joined a running graph (e.g. restarted after a crash): what was published before is history.
+            for topic, n in counts.items():
+                if topic in self._received:
+                    self._received[topic] = max(self._received[topic], n)
+        self._pending = (t_ns, counts)
         self._try_run_pending()
 
     def _try_run_pending(self) -> None:
@@ -221,11 +258,15 @@ class Participant:
         self._pending = None
         self.now_ns = t_ns
         self._last_tick_ns = t_ns
-        self.schedule.run_due(t_ns)
+        self._pending_t_ns = t_ns
+        try:
+            self.schedule.run_due(t_ns)
+        finally:
+            self._pending_t_ns = None
         if self._holds:
             self._ack_waiting = t_ns
         else:
-            self._ack_pub.publish(encode(self.name, "ack", self._ack_items(t_ns)))
+            self._send_ack(t_ns)
 
 
 class ClockMaster:
@@ -260,9 +301,14 @@ class ClockMaster:
         rate: float = 0.0,
         settle_s: float = 0.5,
         on_end: Callable[[], None] | None = None,
+        ack_timeout_s: float = 10.0,
     ) -> None:
         self.node = node
         self.participants = list(participants)
+        self.ack_timeout_s = ack_timeout_s
+        self.lost: set[str] = set()
+        self._joining: set[str] = set()
+        self._watchdog = None
         self._advance = advance
         self._own_wake = own_wake
         self.end_ns = end_ns
@@ -284,7 +330,7 @@ class ClockMaster:
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._t0_wall_ns = 0
         self._timer = None
-        self._tick_pub = node.create_publisher(DiagnosticStatus, TICK_TOPIC, STREAM)
+        self._tick_pubs = {n: node.create_publisher(DiagnosticStatus, tick_topic(n), STREAM) for n in participants}
         self._ack_sub = node.create_subscription(DiagnosticStatus, ACK_TOPIC, self._ack_callback, STREAM)
         self._start_timer = node.create_timer(HELLO_PERIOD_S, self._start_check, clock=self._wall)
         self._all_hello_at: int | None = None
@@ -349,6 +395,11 @@ class ClockMaster:
         if msg.message == "hello":
             if not self.started:
                 self._phase[name] = int(items["phase"])
+            elif name in self.lost or name not in self._phase:
+                self.lost.discard(name)
+                self._phase[name] = int(items["phase"])
+                self._joining.add(name)
+                self.node.get_logger().warning(f"lock-step: {name} (re)joined at t={self._t_ns / NS_PER_S:g} s")
             return
         if msg.message == "ack" and int(items["t_ns"]) == self._t_ns and name in self._awaiting:
             self._awaiting.discard(name)
@@ -363,7 +414,8 @@ class ClockMaster:
 
     # -- time -----------------------------------------------------------------------------------------------
     def _due(self, t_ns: int) -> list[str]:
-        return [n for n in self.participants if self._next.get(n) is not None and self._next[n] <= t_ns]
+        return [n for n in self.participants
+                if n in self._phase and self._next.get(n) is not None and self._next[n] <= t_ns]
 
     def _begin_time(self, t_ns: int) -> None:
         """At ``t_ns`` (plant already advanced): run the phases of the due participants in order."""
@@ -382,13 +434,46 @@ class ClockMaster:
         names = [n for n in due if self._phase[n] == self._cur_phase]
         self._awaiting = set(names)
         items: dict[str, Any] = {"t_ns": self._t_ns, "phase": self._cur_phase, "due": ",".join(names)}
-        for pub in self._publishers:
-            items["n:" + pub.topic] = pub.count
+        totals: dict[str, int] = {pub.topic: pub.count for pub in self._publishers}
         for peer in self._peer_counts.values():
             for topic, n in peer.items():
-                items["n:" + topic] = max(n, int(items.get("n:" + topic, 0)))
-        self._tick_pub.publish(encode("plant", "tick", items))
+                totals[topic] = totals.get(topic, 0) + n
+        items.update({"n:" + topic: n for topic, n in totals.items()})
+        for name in names:
+            msg_items = dict(items)
+            if name in self._joining:
+                msg_items["join"] = name
+                self._joining.discard(name)
+            self._tick_pubs[name].publish(encode("plant", "tick", msg_items))
         self.ticks += 1
+        self._arm_watchdog()
+
+    def _arm_watchdog(self) -> None:
+        """A participant that does not acknowledge within ``ack_timeout_s`` (wall) is declared lost."""
+        if self.ack_timeout_s <= 0:
+            return
+        if self._watchdog is not None:
+            self._watchdog.cancel()
+            self.node.destroy_timer(self._watchdog)
+        key = (self._t_ns, self._cur_phase)
+
+        def fire() -> None:
+            if self._watchdog is not None:
+                self._watchdog.cancel()
+            if (self._t_ns, self._cur_phase) != key or not self._awaiting:
+                return
+            for name in sorted(self._awaiting):
+                self.lost.add(name)
+                self._phase.pop(name, None)
+                self._next.pop(name, None)
+                self._peer_counts.pop(name, None)
+                self.node.get_logger().error(
+                    f"lock-step: {name} did not acknowledge t={self._t_ns / NS_PER_S:g} s within "
+                    f"{self.ack_timeout_s:g} s; continuing without it")
+            self._awaiting.clear()
+            self._try_advance()
+
+        self._watchdog = self.node.create_timer(self.ack_timeout_s, fire, clock=self._wall)
 
     def _try_advance(self) -> None:
         if self._awaiting or not self._inputs_complete() or self.ended:

@@ -276,6 +276,9 @@ def _post_process(scenario: Scenario, result: RunResult) -> None:
             from .plots import plot_run
 
             pngs = plot_run(channels, result.out_dir, scenario.description or scenario.name)
+            pv = _pv_loop_plot(scenario, channels, result.out_dir)
+            if pv is not None:
+                pngs.append(pv)
             result.files["plots"] = ", ".join(str(p) for p in pngs)
         except Exception as exc:
             result.failures.append(f"plots: {exc}")
@@ -285,6 +288,28 @@ def _post_process(scenario: Scenario, result: RunResult) -> None:
                "metrics": result.metrics, "files": result.files, "failures": result.failures}
     (result.out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
     result.files["summary"] = str(result.out_dir / "summary.json")
+
+
+def _pv_loop_plot(scenario: Scenario, channels: dict[str, Any], out_dir: Path) -> Path | None:
+    """The paper's Fig. 2: one cycle's P-V loop at the run's final operating point (from the plant model)."""
+    import numpy as np
+
+    from .model.params import PlantParams
+    from .model.plant import Plant
+    from .plots import plot_pv_loop
+
+    temp = np.asarray(channels.get("cold_tip_k", []), dtype=float)
+    cur = np.asarray(channels.get("current_a", []), dtype=float)
+    ok = np.isfinite(temp) & np.isfinite(cur)
+    if not ok.any():
+        return None
+    flat = PlantParams.load().to_dict()
+    flat.update(dict(scenario.plant.parameters))
+    plant = Plant(PlantParams.from_dict(flat), initial_cold_tip_k=float(temp[ok][-1]))
+    plant.advance(1.0 / plant.params.drive__frequency_hz, float(cur[ok][-1]), 0.0)
+    volume, pressure = plant.pv_loop()
+    return plot_pv_loop(volume, pressure, out_dir / "pv_loop.png",
+                        f"P-V loop at {cur[ok][-1]:.2f} A, {temp[ok][-1]:.1f} K")
 
 
 def default_out_dir(name: str) -> Path:

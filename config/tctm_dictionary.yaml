@@ -110,7 +110,7 @@ telecommands:
     type: float
     unit: A
     min: 0.0
-    max: 2.5
+    max: 2.2  # = controller drive.current_max_a (config/controller.yaml): an accepted TC always takes effect
     modes: *all_modes
     target: controller
     parameter: current_a
@@ -233,4 +233,6 @@ events:
   - {name: LIMIT_RECOVERED, severity: INFO, format: "health check {check} recovered: {detail}"}
   - {name: SAFE_ENTERED, severity: ERROR, format: "SAFE entered from {old} by {cause}; drive reduced to {current_a:.3f} A"}
   - {name: SAFE_LEFT, severity: INFO, format: "SAFE left by clear_safe -> {new}"}
+  - {name: FORWARD_CONFIRMED, severity: INFO, format: "{node} took {parameters}"}
+  - {name: FORWARD_FAILED, severity: WARNING, format: "{node} refused the forwarded TC(s): {reason}"}
   - {name: COUNTERS_RESET, severity: INFO, format: "TC counters reset (were {accepted} accepted, {rejected} rejected)"}

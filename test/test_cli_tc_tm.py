@@ -1,6 +1,7 @@
 """``cryocooler tc`` / ``cryocooler tm`` against a running ``tctm_gateway`` (real time, default parameters).
 
-The controller and the load injector are absent, so the gateway only warns that it cannot forward.
+The controller and the load injector are absent, so the gateway only warns that it cannot forward. Every TC goes
+through the gateway's ``~/telecommand`` service, so unknown names and wrong types are counted too.
 """
 
 from __future__ import annotations
@@ -72,7 +73,7 @@ def test_tc_verification_and_tm_counters(ros_nodes):
 
     rc, sp = tc_json("setpoint_k", "150")
     assert rc == 0 and sp["accepted"], sp
-    assert sp["sequence"] == 3
+    assert sp["sequence"] == 3 and sp["reason"].startswith("#3 accepted"), sp
     packet = tm_once()
     assert packet["imaging_setpoint_k"] == pytest.approx(150.0, abs=1e-9)
     assert packet["mode"] == "OFF"
@@ -86,12 +87,12 @@ def test_tc_verification_and_tm_counters(ros_nodes):
         rejected.append(res)
     assert "finite" in rejected[0]["reason"]
     assert "outside" in rejected[1]["reason"]
-    assert [r["sequence"] for r in rejected[:3]] == [4, 5, 6]
+    assert "unknown command" in rejected[3]["reason"]
+    assert [r["sequence"] for r in rejected] == [4, 5, 6, 7]
 
     packet = tm_once()
     assert packet["tc_accepted"] == 3
-    # bogus is refused by rclpy (not a declared parameter) before the gateway sees it: see the xfail below
-    assert packet["tc_rejected"] == sum(r["sequence"] is not None for r in rejected)
+    assert packet["tc_rejected"] == 4
     assert {k: packet[k] for k in before} == before  # rejected TCs changed nothing
     for key in ("sequence", "mode", "cold_tip_k", "setpoint_k", "filtered_setpoint_k", "current_a", "load_w",
                 "controller", "kp", "ki", "tc_accepted", "tc_rejected", "health", "safe"):
@@ -102,14 +103,15 @@ def test_tc_verification_and_tm_counters(ros_nodes):
 
 
 @pytest.mark.ros
-@pytest.mark.xfail(strict=True, reason="gateway: an unknown TC name is refused by rclpy's parameter service "
-                                       "(undeclared parameter) and never reaches the dispatcher, so it gets no "
-                                       "sequence and is not counted in tc_rejected")
 def test_unknown_tc_is_counted_by_the_gateway(ros_nodes):
     ros_nodes("tctm_gateway", "tctm_gateway")
     rc, res = tc_json("bogus", "1")
-    assert rc != 0
-    assert tm_once()["tc_rejected"] == 1 and res["sequence"] == 1
+    assert rc == 1 and not res["accepted"]
+    assert res["sequence"] == 1 and "unknown command" in res["reason"], res
+    rc, res = tc_json("noop", "1")  # an argument to a TC without one: sent, judged and counted by the gateway
+    assert rc == 1 and res["sequence"] == 2 and "takes no argument" in res["reason"], res
+    packet = tm_once()
+    assert packet["tc_rejected"] == 2 and packet["tc_accepted"] == 0 and packet["tc_sequence"] == 2
 
 
 @pytest.mark.ros

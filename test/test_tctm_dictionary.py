@@ -34,7 +34,12 @@ def test_shipped_dictionary_has_required_names():
 
 
 def test_ranges_agree_with_controller_limits():
-    assert (D.tc("open_loop_current_a").min, D.tc("open_loop_current_a").max) == (0.0, 2.5)
+    from cryocooler_ros.config import config_path, load_node_params
+    from cryocooler_ros.control.params import CONTROLLER_PARAMS
+
+    ctl = load_node_params(config_path("controller.yaml"), "controller", CONTROLLER_PARAMS)
+    drive = (ctl["drive.current_min_a"], ctl["drive.current_max_a"])
+    assert (D.tc("open_loop_current_a").min, D.tc("open_loop_current_a").max) == drive  # accepted => takes effect
     assert (D.tc("kp").min, D.tc("kp").max) == (0.0, 100.0)
     assert (D.tc("ki").min, D.tc("ki").max) == (0.0, 10.0)
     fa = D.tc("filter_a")

@@ -1,9 +1,9 @@
 """``cryocooler tc``: send telecommands to the ``tctm_gateway`` and print their verification.
 
 * ``cryocooler tc --list`` prints the dictionary's telecommands (no ROS needed);
-* ``cryocooler tc <command> [value] [--json]`` sends one TC: a valued TC as the gateway's parameter of the same
-  name (``rcl_interfaces/srv/SetParameters``), a discrete one as the ``std_srvs/srv/Trigger`` service
-  ``/tctm_gateway/<command>``; exit status 0 when accepted, 1 when rejected, 3 when the gateway is unreachable;
+* ``cryocooler tc <command> [value] [--json]`` sends one TC through the gateway's TC service
+  ``/tctm_gateway/telecommand`` (``rcl_interfaces/srv/SetParameters``, one parameter = one TC, see
+  docs/tctm.md); exit status 0 when accepted, 1 when rejected, 3 when the gateway is unreachable;
 * ``cryocooler tc --script FILE`` runs a YAML TC script on the graph's clock: the housekeeping packets
   (``/cryocooler/tm/housekeeping``) are the telemetry of the waits and their ``time_s`` the clock; each TC is sent
   as a single TC would be; exit status 0 only when the script completed.
@@ -31,7 +31,7 @@ HELP = "send a telecommand (or run a TC script) through the tctm_gateway and pri
 
 GATEWAY = "tctm_gateway"
 HOUSEKEEPING_TOPIC = "/cryocooler/tm/housekeeping"
-EVENTS_TOPIC = "/cryocooler/events"
+TC_SERVICE = "telecommand"
 EXIT_REJECTED = 1
 EXIT_USAGE = 2
 EXIT_UNREACHABLE = 3
@@ -78,82 +78,25 @@ def parse_reason(text: str) -> tuple[int | None, str]:
 
 def send_tc(client: Any, dictionary: TcTmDictionary, name: str, raw: Any = None, gateway: str = GATEWAY,
             timeout_s: float = 10.0) -> dict[str, Any]:
-    """Send one TC through the gateway; returns ``{"command", "accepted", "reason", "sequence"}``.
+    """Send one TC through the gateway's ``~/telecommand`` service; returns ``{"command", "accepted", "reason",
+    "sequence"}``.
 
-    ``reason`` is the gateway's full text (``#<seq> accepted`` / ``#<seq> rejected: <why>``); ``sequence`` is parsed
-    from it (``None`` when the gateway gave none, e.g. for a name that is not one of its parameters).
-    Raises ``TimeoutError`` when the gateway does not answer.
+    Every TC goes through that one service (``rcl_interfaces/srv/SetParameters``: one request parameter, name = TC
+    name, value = argument, unset for none), so the gateway judges and counts everything, an unknown name or a
+    wrong type included. ``reason`` is the gateway's full text (``#<seq> accepted`` / ``#<seq> rejected: <why>``);
+    ``sequence`` is parsed from it. Raises ``TimeoutError`` when the gateway does not answer.
     """
-    tc = dictionary.telecommands.get(name)
-    gw = gateway.strip("/")
-    if tc is not None and tc.kind == "none":
-        if raw is not None:
-            return {"command": name, "accepted": False, "sequence": None,
-                    "reason": f"{name} takes no argument, got {raw!r} (not sent)"}
-        from std_srvs.srv import Trigger
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
 
-        resp = client.call(Trigger, f"/{gw}/{name}", Trigger.Request(), timeout_s)
-        accepted, reason = bool(resp.success), str(resp.message)
-    else:
-        events = _EventWatch(client, timeout_s)
-        results = client.set_parameters(gw, {name: typed_value(dictionary, name, raw)}, timeout_s)
-        accepted, reason = bool(results[0].successful), str(results[0].reason)
-        if accepted and parse_reason(reason)[0] is None:
-            # rclpy replaces an accepted SetParametersResult by a fresh one, dropping the gateway's "#<seq>
-            # accepted" reason; the sequence is recovered from the gateway's TC_ACCEPTED event.
-            seq = events.accepted_sequence(name, timeout_s)
-            if seq is not None:
-                reason = f"#{seq} accepted"
-        events.close()
+    value = typed_value(dictionary, name, raw)
+    request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+    resp = client.call(SetParameters, f"/{gateway.strip('/')}/{TC_SERVICE}", request, timeout_s)
+    if len(resp.results) != 1:
+        raise TimeoutError(f"gateway answered {len(resp.results)} results for one TC")
+    accepted, reason = bool(resp.results[0].successful), str(resp.results[0].reason)
     sequence, _ = parse_reason(reason)
     return {"command": name, "accepted": accepted, "reason": reason, "sequence": sequence}
-
-
-class _EventWatch:
-    """The gateway's TC events (``/cryocooler/events``, transient-local history included) around one TC."""
-
-    SETTLE_S = 0.3  # wall time for the event history to arrive before the TC is sent
-
-    def __init__(self, client: Any, timeout_s: float) -> None:
-        from diagnostic_msgs.msg import DiagnosticStatus
-
-        from ..ros.qos import EVENTS
-
-        self.client = client
-        self.box: list[Any] = []
-        self.sub = client.node.create_subscription(DiagnosticStatus, EVENTS_TOPIC, self.box.append, EVENTS)
-        if client.wait_for_publisher(EVENTS_TOPIC, timeout_s):
-            client.spin_for(self.SETTLE_S)
-        self.baseline = max((s for _, _, s in self._tc_events()), default=0)
-
-    def _tc_events(self) -> list[tuple[str, str, int]]:
-        from ..nodes.common import parse_state
-
-        out = []
-        for msg in self.box:
-            if msg.name in ("TC_ACCEPTED", "TC_REJECTED"):
-                v = parse_state(msg)
-                if isinstance(v.get("sequence"), float):
-                    out.append((msg.name, str(v.get("command")), int(v["sequence"])))
-        return out
-
-    def accepted_sequence(self, name: str, timeout_s: float) -> int | None:
-        """The sequence of the newest TC_ACCEPTED event of ``name`` issued after the TC was sent, if any."""
-        def mine() -> list[int]:
-            return [s for e, c, s in self._tc_events() if e == "TC_ACCEPTED" and c == name and s > self.baseline]
-
-        try:
-            if not self.client.spin_until(lambda: bool(mine()), timeout_s):
-                return None
-            self.client.spin_for(0.05)
-            return max(mine())
-        finally:
-            self.close()
-
-    def close(self) -> None:
-        if self.sub is not None:
-            self.client.node.destroy_subscription(self.sub)
-            self.sub = None
 
 
 def format_verification(result: dict[str, Any], value: Any = None) -> str:

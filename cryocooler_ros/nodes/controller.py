@@ -97,8 +97,10 @@ class ControllerNode(Node):
 
     # -- data --------------------------------------------------------------------------------------------
     def temperature_callback(self, msg: Temperature) -> None:
+        """Keep the newest sample; a non-finite or implausible one (outside ``sensor.min_k..max_k``) is counted in
+        ``rejected_samples`` and replaced by "no sample", so it never reaches the integrator."""
         t_k = msg.temperature + KELVIN_OFFSET
-        if math.isfinite(t_k):
+        if math.isfinite(t_k) and self.core.config.sensor_min_k <= t_k <= self.core.config.sensor_max_k:
             self._latest_k = t_k
         else:
             self._latest_k = None

@@ -13,6 +13,7 @@ Commands (refused with a reason, nothing changed, when the core rejects them):
 
 from __future__ import annotations
 
+import copy
 import sys
 from typing import Any
 
@@ -53,12 +54,13 @@ class LoadInjectorNode(Node):
                                      cross_check=self._cross_check, on_change=self._on_change)
         core_params = {s.name: self.params[s.name] for s in LOAD_PARAMS}
         profiles = load_profile_dir(resolve_profile_dir(core_params["profiles.directory"]))
-        self.core = LoadInjectorCore(core_params, profiles, 0.0)
         self.lock = Participant(self, NAME, lockstep=self.params["lockstep"], phase=1)
+        t0 = self.lock.time_s()  # profiles start now on the node's clock (0 in simulated time)
+        self.core = LoadInjectorCore(core_params, profiles, t0)
         self.load_pub = self.lock.publisher(Float64, TOPICS["load"])
         self.state_pub = self.lock.publisher(DiagnosticStatus, TOPICS["load_state"])
         if self.params["command.profile"]:
-            self.core.start_profile(self.params["command.profile"], 0.0)
+            self.core.start_profile(self.params["command.profile"], t0)
         self._events = sorted(zip((to_ns(t) for t in self.params["schedule.times_s"]),
                                   self.params["schedule.profiles"], strict=True))
         self.create_service(Trigger, "~/trigger_pulse", self.trigger_pulse_callback)
@@ -81,6 +83,14 @@ class LoadInjectorNode(Node):
         for name in [*c["schedule.profiles"], c["command.profile"]]:
             if name and name not in known:
                 raise ConfigError(f"profile {name!r} is unknown; known: {', '.join(known)}")
+        core = getattr(self, "core", None)
+        if core is not None:  # run time: a dry run on a copy, so the core's refusal is the parameter's refusal
+            trial = copy.deepcopy(core)
+            t = self.lock.time_s()
+            if c["load.base_load_w"] != self.params["load.base_load_w"]:
+                trial.set_base_load(c["load.base_load_w"])
+            if c["command.profile"] != self.params["command.profile"] and c["command.profile"]:
+                trial.start_profile(c["command.profile"], t)
 
     def _profile_names(self, directory: str) -> tuple[str, ...]:
         core = getattr(self, "core", None)

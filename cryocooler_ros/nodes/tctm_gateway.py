@@ -2,17 +2,24 @@
 
 Telecommands (verified by the core: accepted or rejected with a reason, sequence-numbered, counted):
 
-* valued TCs are the gateway's parameters of the same name (``rcl_interfaces/srv/SetParameters``):
-  ``ros2 param set /tctm_gateway setpoint_k 140.0``; ``mode`` is a string parameter; the result's ``reason``
-  reads ``#<seq> accepted`` or ``#<seq> rejected: <why>``;
-* discrete TCs are ``std_srvs/srv/Trigger`` services ``~/noop``, ``~/reset_counters``, ``~/clear_safe``.
+* the service ``~/telecommand`` (``rcl_interfaces/srv/SetParameters``, handled by the gateway itself, not by
+  rclpy's parameter server): each request parameter is one TC, its name the TC name and its value the argument
+  (any type; ``PARAMETER_NOT_SET`` for a TC without argument). Unknown names, wrong types and NaN reach the
+  dispatcher and are counted; each result reads ``#<seq> accepted`` or ``#<seq> rejected: <why>``. This is the
+  path of ``cryocooler tc``;
+* convenience: valued TCs are also the gateway's parameters of the same name (``ros2 param set /tctm_gateway
+  setpoint_k 140.0``). A rejection carries ``#<seq> rejected: <why>``; an accepted TC's reason is dropped by
+  rclpy, and a name that is not a declared parameter is refused by rclpy without reaching the gateway;
+* discrete TCs are also ``std_srvs/srv/Trigger`` services ``~/noop``, ``~/reset_counters``, ``~/clear_safe``,
+  ``~/enter_safe``.
 
-Accepted TCs are forwarded to the controller and the load injector as their parameters, and the forwarding is
-confirmed (event ``forward_failed`` otherwise). Housekeeping goes out every ``1 / tm.rate_hz`` on
-``/diagnostics`` and ``/cryocooler/tm/housekeeping``, with typed topics for the main channels, events on
-``/cryocooler/events``. In lock-step simulated time the gateway runs in phase 0, so a TC due at t reaches the
-controller before its sample at t, and it feeds samples to the core in time order, so health and mode logic
-are deterministic.
+Accepted TCs are forwarded to the controller and the load injector as their parameters; each forward is
+confirmed by the target's ``SetParameters`` result (event ``FORWARD_CONFIRMED``: it took effect) or reported
+(event ``FORWARD_FAILED`` with the target's reason; retried at the next housekeeping). Housekeeping goes out
+every ``1 / tm.rate_hz`` on ``/diagnostics`` and ``/cryocooler/tm/housekeeping``, with typed topics for the
+main channels, events on ``/cryocooler/events``. In lock-step simulated time the gateway runs in phase 0, so a
+TC due at t reaches the controller before its sample at t, and it feeds samples to the core in time order, so
+health and mode logic are deterministic.
 """
 
 from __future__ import annotations
@@ -22,9 +29,10 @@ import sys
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rcl_interfaces.msg import ParameterType, SetParametersResult
 from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
-from rclpy.parameter import Parameter
+from rclpy.parameter import Parameter, parameter_value_to_python
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Bool, Float64, String, UInt64
 from std_srvs.srv import Trigger
@@ -90,6 +98,7 @@ class TcTmGatewayNode(Node):
         self._buffer: list[tuple[float, int, dict[str, Any]]] = []
         self._seen: dict[str, float] = {}
         self._sent: dict[str, dict[str, Any]] = {"controller": {}, "load_injector": {}}
+        self._failure: dict[str, str] = {}
         self.lock.subscription(Temperature, TOPICS["temperature"], self.temperature_callback)
         self.lock.subscription(DiagnosticStatus, TOPICS["controller_state"], self.controller_callback)
         self.lock.subscription(DiagnosticStatus, TOPICS["plant_state"], self.plant_callback)
@@ -102,6 +111,8 @@ class TcTmGatewayNode(Node):
         for name, tc in self.dictionary.telecommands.items():
             if tc.kind == "none":
                 self.create_service(Trigger, f"~/{name}", self._trigger_handler(name))
+        self.create_service(SetParameters, "~/telecommand", self.telecommand_callback)
+        self._syncing = False
         self.param_clients = {"controller": self.create_client(SetParameters, "/controller/set_parameters"),
                         "load_injector": self.create_client(SetParameters, "/load_injector/set_parameters")}
         self.lock.every(self.core.tm_period_s, self.housekeeping_callback)
@@ -110,7 +121,31 @@ class TcTmGatewayNode(Node):
 
     # -- telecommands --------------------------------------------------------------------------------------------
     def _tc_parameter(self, name: str, value: Any) -> tuple[bool, str]:
+        if self._syncing:  # our own update of the parameter after a TC through ~/telecommand
+            return True, "synchronised"
         return self.submit(name, value)
+
+    def telecommand_callback(self, request: SetParameters.Request,
+                             response: SetParameters.Response) -> SetParameters.Response:
+        """``~/telecommand``: one TC per request parameter, in order, each verified and counted."""
+        for p in request.parameters:
+            value = _python_value(p.value)
+            ok, reason = self.submit(p.name, value)
+            response.results.append(SetParametersResult(successful=ok, reason=reason))
+            if ok and value is not None and self.has_parameter(p.name):
+                self._sync_parameter(p.name)
+        return response
+
+    def _sync_parameter(self, name: str) -> None:
+        """Keep the parameter of a valued TC equal to the accepted setting (``ros2 param get`` shows it)."""
+        value = self.core.mode if name == "mode" else self.core.settings.get(name)
+        if value is None:
+            return
+        self._syncing = True
+        try:
+            self.set_parameters([Parameter(name, value=value)])
+        finally:
+            self._syncing = False
 
     def _trigger_handler(self, name: str):
         def handler(request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -159,7 +194,14 @@ class TcTmGatewayNode(Node):
         if failed:
             for k in changed:
                 self._sent[node].pop(k, None)
-            self._event("forward_failed", "WARNING_HI", f"{node} refused: {'; '.join(failed)}")
+            reason = "; ".join(failed)
+            if self._failure.get(node) != reason:  # retried every housekeeping packet: report a new failure once
+                self._dictionary_event("FORWARD_FAILED", {"node": node, "reason": reason})
+            self._failure[node] = reason
+        else:
+            self._failure.pop(node, None)
+            shown = ", ".join(f"{k}={v}" for k, v in changed.items())
+            self._dictionary_event("FORWARD_CONFIRMED", {"node": node, "parameters": shown})
         self.lock.release()
 
     # -- telemetry in ----------------------------------------------------------------------------------------
@@ -257,8 +299,9 @@ class TcTmGatewayNode(Node):
         for ev in self.core.pop_events():
             self._emit(ev.name, ev.severity, ev.message, ev.time_s, ev.fields)
 
-    def _event(self, name: str, severity: str, message: str) -> None:
-        self._emit(name, severity, message, self.lock.time_s(), {})
+    def _dictionary_event(self, name: str, fields: dict[str, Any]) -> None:
+        ev = self.dictionary.event(name)
+        self._emit(name, ev.severity, ev.render(fields), self.lock.time_s(), fields)
 
     def _emit(self, name: str, severity: str, message: str, t_s: float, fields: Any) -> None:
         level = _SEVERITY.get(severity.upper(), DiagnosticStatus.WARN)
@@ -268,6 +311,17 @@ class TcTmGatewayNode(Node):
             self.get_logger().info(f"event {name} [{severity}]: {message}")
         else:
             self.get_logger().warning(f"event {name} [{severity}]: {message}")
+
+
+def _python_value(value: Any) -> Any:
+    """A ``ParameterValue`` as the Python value the dispatcher judges (``None`` when not set)."""
+    if value.type == ParameterType.PARAMETER_NOT_SET:
+        return None
+    try:
+        out = parameter_value_to_python(value)
+    except Exception:  # an unknown type code: let the dispatcher reject it as a wrong type
+        return f"<parameter type {value.type}>"
+    return list(out) if not isinstance(out, (str, bytes)) and hasattr(out, "__len__") else out
 
 
 def main(args: list[str] | None = None) -> int:

@@ -26,6 +26,9 @@ _ACTION_DEFAULT = {"cold_tip_high": "event", "cold_tip_low": "safe", "stability"
                    "saturation": "event", "stall": "event"}
 _PERSISTENCE_DEFAULT = {"cold_tip_high": 5, "cold_tip_low": 5, "stability": 10, "sensor": 3, "saturation": 1,
                         "stall": 2}
+DRIVE_MAX_A = 2.2
+"""Highest drive current any gateway setting may ask for (A): the controller's ``drive.current_max_a`` in
+``config/controller.yaml``, so that every accepted current reaches the drive (a test keeps them equal)."""
 _PERSISTENCE_UNIT = {"stall": "windows", "sensor": "evaluations"}
 
 _TC_INITIAL: tuple[ParamSpec, ...] = (
@@ -38,7 +41,7 @@ _TC_INITIAL: tuple[ParamSpec, ...] = (
     ParamSpec("filter_a", "float", 0.98, "Initial 2-DOF set-point filter coefficient, < 1 (TC filter_a)", "1",
               0.0, 1.0),
     ParamSpec("open_loop_current_a", "float", 1.55, "Initial OPEN_LOOP drive current (TC open_loop_current_a)",
-              "A", 0.0, 2.5),
+              "A", 0.0, DRIVE_MAX_A),
     ParamSpec("base_load_w", "float", 0.0, "Initial base heat load for the load injector (TC base_load_w)", "W",
               0.0, 2.0),
     ParamSpec("cold_tip_high_limit_k", "float", 180.0, "Cold tip too warm in closed loop (TC cold_tip_high_limit_k)",
@@ -56,12 +59,13 @@ _TC_INITIAL: tuple[ParamSpec, ...] = (
 _STATIC: tuple[ParamSpec, ...] = (
     ParamSpec("tm.rate_hz", "float", 1.0, "Housekeeping packet rate", "Hz", 0.01, 50.0),
     ParamSpec("initial_mode", "str", "OFF", "Mode at start-up", choices=("OFF", "OPEN_LOOP"), read_only=True),
-    ParamSpec("cooldown.current_a", "float", 2.0, "Open-loop drive during COOLDOWN (fast approach)", "A", 0.0, 2.5),
+    ParamSpec("cooldown.current_a", "float", 2.0, "Open-loop drive during COOLDOWN (fast approach)", "A", 0.0,
+              DRIVE_MAX_A),
     ParamSpec("cooldown.handover_band_k", "float", 1.0, "COOLDOWN hands over to IMAGING when the cold tip is at "
               "most this far above the imaging set-point", "K", 0.01, 50.0),
     ParamSpec("cooldown.handover_persistence", "int", 3, "Consecutive valid samples inside the hand-over band "
               "needed", "samples", 1, 1000),
-    ParamSpec("safe.current_a", "float", 1.0, "Reduced open-loop drive in SAFE", "A", 0.0, 2.5),
+    ParamSpec("safe.current_a", "float", 1.0, "Reduced open-loop drive in SAFE", "A", 0.0, DRIVE_MAX_A),
     ParamSpec("safe.exit_mode", "str", "OFF", "Mode clear_safe goes to", choices=("OFF", "STANDBY")),
     ParamSpec("sensor.min_k", "float", 1.4, "Lowest plausible cold-tip reading (DT-670 range)", "K", 0.0, 100.0),
     ParamSpec("sensor.max_k", "float", 500.0, "Highest plausible cold-tip reading (DT-670 range)", "K", 300.0,
@@ -70,9 +74,9 @@ _STATIC: tuple[ParamSpec, ...] = (
     ParamSpec("health.recovery_persistence", "int", 3, "Consecutive good evaluations before a tripped check is "
               "reported recovered", "evaluations", 1, 1000),
     ParamSpec("health.saturation.high_a", "float", 2.0, "Current command at or above this is saturated (used "
-              "when the controller does not report saturation)", "A", 0.0, 2.5),
+              "when the controller does not report saturation)", "A", 0.0, DRIVE_MAX_A),
     ParamSpec("health.saturation.low_a", "float", 0.0, "Current command at or below this is saturated (idem)", "A",
-              0.0, 2.5),
+              0.0, DRIVE_MAX_A),
     ParamSpec("health.stall.window_s", "float", 120.0, "Length of one stall-check window in COOLDOWN", "s", 1.0,
               3600.0),
     *(ParamSpec(f"health.{c}.persistence", "int", _PERSISTENCE_DEFAULT[c],

@@ -116,7 +116,8 @@ class ControllerNode(Node):
         state["rejected_samples"] = self.rejected_samples
         state["time_s"] = t_s
         level = DiagnosticStatus.WARN if state["stale"] or state["saturated"] else DiagnosticStatus.OK
-        self.state_pub.publish(state_message(NAME, state, level, "stale input" if state["stale"] else ""))
+        msg = state_message(NAME, state, level, "stale input" if state["stale"] else "")
+        self.lock.publish_after_ack(self.state_pub, msg)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -67,8 +67,10 @@ class LoadInjectorNode(Node):
         self.create_service(Trigger, "~/stop", self.stop_callback)
         if self.lock.lockstep:
             self.lock.add_wake_source(self._next_event_ns, self._run_events)
-            self.lock.add_wake_source(self._next_change_ns, self.publish_load)
-            self.lock.every(self.core.state_period_s, self.publish_all)
+            # Lock-step: load and state go out at t = 0 and at every change (edges land exactly on their time);
+            # a periodic state would cost a tick round trip every publish.state_period_s for no new information.
+            self.lock.add_wake_source(self._next_change_ns, self.publish_all)
+            self.lock.add_wake_source(lambda t_ns: 0 if t_ns < 0 else None, self.publish_all)
         else:
             self.lock.every(self.core.publish_period_s, lambda t: (self._realtime_events(), self.publish_load(t)))
             self.lock.every(self.core.state_period_s, self.publish_state)
@@ -143,7 +145,7 @@ class LoadInjectorNode(Node):
             if when == t_ns:
                 self.core.start_profile(name, t_s)
                 self.get_logger().info(f"t={t_s:g} s: profile {name} started")
-        self.publish_load(t_s)
+        self.publish_all(t_s)
 
     def _realtime_events(self) -> None:
         t_ns = to_ns(self.lock.time_s())

@@ -259,14 +259,15 @@ class TcTmGatewayNode(Node):
         status.hardware_id = "stirling_cryocooler"
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.lock.stamp()
-        self.diag_pub.publish(array)
-        self.hk_pub.publish(status)
+        # Telemetry nobody in the loop reads: published just after the lock-step ack (counted all the same).
+        self.lock.publish_after_ack(self.diag_pub, array)
+        self.lock.publish_after_ack(self.hk_pub, status)
         for ch, msg_type in TYPED_CHANNELS.items():
             v = packet.get(ch)
             if v is None:
                 v = math.nan if msg_type is Float64 else (0 if msg_type is UInt64 else ("" if msg_type is String
                                                                                          else False))
-            self.typed[ch].publish(msg_type(data=v))
+            self.lock.publish_after_ack(self.typed[ch], msg_type(data=v))
         self._after_change()
 
     def _components(self, t_s: float) -> str:

@@ -1,0 +1,49 @@
+"""``cryocooler validate --graph``: the running graph reproduces the core's experiments (issue 7)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+
+from cryocooler_ros.graph_validation import GRAPH_TOLERANCE_K, GraphProtocol, table1_scenario, table2_scenario
+from cryocooler_ros.scenario import parse_scenario
+
+
+def test_scenarios_are_valid_and_on_the_common_grid():
+    proto = GraphProtocol()
+    for data in (table1_scenario(proto.table1_order_a, proto.table1_segment_s, 151.26),
+                 table2_scenario(1.8, 138.9, (0.1, 0.2, 0.3), 45.0, proto)):
+        s = parse_scenario(data)
+        times = [step["at_s"] for step in s.tc_script] + [ev.at_s for ev in s.load]
+        # every TC and load time is on both the 1 s housekeeping and the 1.2 s controller grid
+        assert all(abs(t / 6.0 - round(t / 6.0)) < 1e-9 for t in times), times
+        assert s.plant.sensor_noise is False
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_graph_agrees_with_core_table2_and_one_table1_row(tmp_path):
+    """Table 2 (all rows) and Table 1 at 1.83 A through the graph vs the pure core, within 0.05 K."""
+    code = ("import json, sys\n"
+            "from cryocooler_ros.graph_validation import GraphProtocol, collect_graph\n"
+            "proto = GraphProtocol(table1_order_a=(1.83,))\n"
+            f"print(json.dumps(collect_graph(parts=('table1', 'table2'), proto=proto, work_dir={str(tmp_path)!r})))\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    data = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert [r["current_a"] for r in data["table1"]] == [1.83]
+    assert len(data["table2"]) == 3
+    for r in data["table1"]:
+        assert {"current_a", "paper_k", "model_k", "error_k"} <= set(r)
+        assert math.isfinite(r["model_k"])
+        assert abs(r["model_k"] - r["core_k"]) <= GRAPH_TOLERANCE_K, r
+        assert abs(r["drift_last_60s_k"]) < 0.01, r  # really steady, not still settling
+    for r in data["table2"]:
+        assert {"load_w", "pulse_s", "paper_peak_k", "model_peak_k", "error_k"} <= set(r)
+        assert abs(r["model_peak_k"] - r["core_peak_k"]) <= GRAPH_TOLERANCE_K, r
+        assert r["model_peak_k"] > r["baseline_k"] + 0.5  # the pulse did reach the plant
+    assert data["graph"]["agree"] is True

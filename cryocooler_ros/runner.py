@@ -36,6 +36,9 @@ CONFIG_FILES = {"plant_simulator": "plant.yaml", "controller": "controller.yaml"
 CSV_COLUMNS = ("time_s", "sequence", "mode", "controller_mode", "cold_tip_k", "setpoint_k", "filtered_setpoint_k",
                "current_a", "load_w", "input_power_w", "stroke_m", "controller", "kp", "ki", "health", "safe",
                "tc_accepted", "tc_rejected", "time_in_band_s", "tripped_checks")
+#: Per-sample channels of the controller state (one row per control period), for step metrics finer than 1 Hz.
+SAMPLE_COLUMNS = ("time_s", "measurement_k", "setpoint_k", "filtered_setpoint_k", "current_a", "error_k",
+                  "p_term", "i_term", "mode", "structure", "saturated", "antiwindup_active", "stale")
 SYNC_PERIOD_S = 10.0
 _HK_RENAME = {"power_w": "input_power_w"}
 
@@ -96,6 +99,7 @@ class _Recorder:
         self.executor.add_node(self.node)
         self.mcap = McapRecorder(out_dir / "recording.mcap")
         self.csv = CsvChannels(out_dir / "housekeeping.csv", list(CSV_COLUMNS))
+        self.samples = CsvChannels(out_dir / "controller_samples.csv", list(SAMPLE_COLUMNS))
         self.end_s = end_s
         self.done = False
         self.latest: dict[str, Any] = {}
@@ -131,6 +135,9 @@ class _Recorder:
                 row = {_HK_RENAME.get(k, k): v for k, v in packet.items() if _HK_RENAME.get(k, k) in CSV_COLUMNS}
                 self.latest = packet
                 self.csv.write_row(row)
+            elif topic == "/cryocooler/controller/state":
+                state = self._parse(deserialize_message(data, self._status_type))
+                self.samples.write_row({k: v for k, v in state.items() if k in SAMPLE_COLUMNS})
         return cb
 
     def _sync(self, t_s: float) -> None:
@@ -145,6 +152,7 @@ class _Recorder:
     def close(self) -> None:
         self.mcap.close()
         self.csv.close()
+        self.samples.close()
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
@@ -250,7 +258,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, realtime: bool = False, r
     result = RunResult(out_dir, completed, float(recorder.latest.get("time_s", 0.0) or 0.0), wall,
                        failures=list(sup.failures))
     result.files = {"recording": str(out_dir / "recording.mcap"), "csv": str(out_dir / "housekeeping.csv"),
-                    "logs": str(out_dir / "logs")}
+                    "samples_csv": str(out_dir / "controller_samples.csv"), "logs": str(out_dir / "logs")}
     _post_process(scenario, result)
     return result
 

@@ -48,6 +48,10 @@ def test_scenario_completes_and_controls(two_runs):
 def test_two_runs_record_identical_data(two_runs):
     a, b, _ = two_runs
     assert (a / "housekeeping.csv").read_bytes() == (b / "housekeeping.csv").read_bytes()
+    assert (a / "controller_samples.csv").read_bytes() == (b / "controller_samples.csv").read_bytes()
+    samples = read_csv_channels(a / "controller_samples.csv")
+    assert len(samples["time_s"]) == 501  # t = 0, 1.2, ..., 600 s: one row per control period
+    assert all(0.0 <= c <= 2.2 for c in samples["current_a"])
 
 
 def test_recording_has_every_topic_without_gaps(two_runs):

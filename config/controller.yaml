@@ -10,7 +10,7 @@ controller:
     setpoint_filter:
       a: 0.98                     # eq 13, per sample
     drive:
-      gain_a_per_unit: 0.05       # A per drive unit: the PI output is in units of 50 mA of coil-current amplitude
+      gain_a_per_unit: 0.01       # A per drive unit: the PI output is in units of 10 mA of coil-current amplitude
       current_min_a: 0.0          # A
       current_max_a: 2.2          # A, drive limit (holding 136 K needs about 1.9 A)
     antiwindup:

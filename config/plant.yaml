@@ -1,8 +1,8 @@
 # Plant (cryocooler physics) parameters, node `plant_simulator`. ROS 2 params-file format.
 # Declared in cryocooler_ros/model/params.py (PLANT_PARAMS); see docs/plant_model.md.
 # Values marked "calibrated" are written by scripts/calibrate_plant.py (do not edit by hand; re-run the script);
-# the paper's nominal value (or "not given") is in the comment next to each. 6 fitted values in all (4 shape Table 1,
-# 2 more for Table 2 and the Fig. 7 cool-down); the fit keeps the load line fold-free (docs/plant_model.md).
+# the paper's nominal value (or "not given") is in the comment next to each. 6 fitted values in all (4 shape Table 1:
+# coil length, bore, leak area, regenerator hA; 2 more for Table 2 and the Fig. 7 cool-down); the fit keeps the load line fold-free (docs/plant_model.md).
 plant_simulator:
   ros__parameters:
     motor:
@@ -10,8 +10,8 @@ plant_simulator:
       damping_n_s_per_m: 0.116            # paper: 0.116 N s/m
       spring_n_per_m: 40000.0             # paper: 40000 N/m
       flux_density_t: 0.25                # paper: 0.25 T
-      coil_length_m: 66.6097                # calibrated; paper: not given
-      coil_resistance_ohm: 6            # calibrated (at the fit's upper bound 6 ohm); paper: not given
+      coil_length_m: 216.297               # calibrated; paper: not given
+      coil_resistance_ohm: 4.95836            # calibrated (bounds 1-6 ohm); paper: not given
     drive:
       frequency_hz: 50.0                  # paper: 50 Hz operating cycle
       max_current_a: 3.0                  # accepted coil-current amplitude range [0, max]
@@ -19,24 +19,28 @@ plant_simulator:
     cycle:
       charge_pressure_pa: 2.0e+06         # paper: operating pressure 20 bar
       charge_temperature_k: 300.0         # paper: cycle starts at room temperature 300 K
-      compressor_bore_m: 0.0300335           # calibrated; paper: not given
+      compressor_bore_m: 0.0317748           # calibrated; paper: not given
       compressor_length_m: 0.06           # paper: length of compressor 0.06 m (travel limit: stroke < half of it)
       compression_gap_m: 0.002            # assumed; paper: not given (mean clearance + transfer line)
       expander_length_m: 0.082            # paper: length of expander 0.082 m
       expander_diameter_m: 0.013          # paper: diameter of expander 0.013 m
       expansion_gap_m: 0.005              # assumed; paper: not given
-      displacer_stroke_ratio: 1.19872        # calibrated; nominal 1 (expander stroke = compressor stroke)
+      displacer_stroke_ratio: 1.0         # nominal 1 (expander stroke = compressor stroke)
       phase_angle_deg: 90.0               # textbook value; paper: not given
       gas_constant_j_per_mol_k: 8.314462618
       gas_cp_j_per_mol_k: 20.786          # helium, 5/2 R
     regenerator:
-      effectiveness: 0.98                 # paper: 0.98
+      effectiveness: 0.98                 # paper: 0.98 (used by effectiveness_model constant)
+      effectiveness_model: ntu            # constant | ntu (eps = NTU/(1+NTU), NTU = hA/(2 f n c_p))
+      film_conductance_w_per_k: 42.4413      # calibrated; matrix-gas hA (ntu model); paper: eps = 0.98 only
       porosity: 0.6                       # assumed; paper: not given
       matrix_heat_capacity_j_per_k: 20.0  # assumed; paper: not given (only the per-cycle matrix swing uses it)
     cold_tip:
-      heat_capacity_j_per_k: 2.52798          # calibrated; paper: not given (issue hint: 2.6-3.5 J/K)
+      heat_capacity_j_per_k: 3.08471          # calibrated; paper: not given (issue hint: 2.6-3.5 J/K)
+      mount_heat_capacity_j_per_k: 1.0    # assumed (not fitted); detector-mount node (0 = single node)
+      mount_conductance_w_per_k: 0.1      # assumed (not fitted); tip node <-> mount node
       h_w_per_m2_k: 50.481                # paper: 50.481 W/m^2 K
-      leak_area_m2: 9.85651e-05               # calibrated; nominal pi*d*L of the expander = 3.349e-03 m^2 (h*A_s 4.98 mW/K vs 169 mW/K)
+      leak_area_m2: 0.00098281              # calibrated; nominal pi*d*L of the expander = 3.349e-03 m^2 (h*A_s 49.6 mW/K vs 169 mW/K)
       ambient_k: 300.0                    # paper: 300 K
       initial_k: 300.0
     hot_tip:

@@ -6,7 +6,8 @@ Reproducible: deterministic ``scipy.optimize.least_squares`` (trust-region refle
 in log-parameter space. Fitted (6 in all, see ``FREE``):
 
 - the steady-state curve of Table 1 (4 points) is shaped by ``motor.coil_length_m``, ``cycle.compressor_bore_m``,
-  ``cycle.displacer_stroke_ratio`` and ``cold_tip.leak_area_m2`` (4, the issue's limit);
+  ``cold_tip.leak_area_m2`` and ``regenerator.film_conductance_w_per_k`` (the matrix-gas hA of the NTU
+  regenerator; 4, the issue's limit);
 - Table 2 (3 peaks) and the Fig. 7 cool-down (1 time) add ``cold_tip.heat_capacity_j_per_k`` and
   ``motor.coil_resistance_ohm`` (the resistance sets which current draws the cool-down's 7.27 W; it touches Table 1
   only through the hot-tip temperature).
@@ -44,11 +45,12 @@ from cryocooler_ros.model import validation  # noqa: E402
 from cryocooler_ros.model.params import PlantParams  # noqa: E402
 from cryocooler_ros.model.steady_state import load_line_fold  # noqa: E402
 
-FREE = ("motor.coil_length_m", "cycle.compressor_bore_m", "cycle.displacer_stroke_ratio", "cold_tip.leak_area_m2",
-        "cold_tip.heat_capacity_j_per_k", "motor.coil_resistance_ohm")
+FREE = ("motor.coil_length_m", "cycle.compressor_bore_m", "cold_tip.leak_area_m2",
+        "regenerator.film_conductance_w_per_k", "cold_tip.heat_capacity_j_per_k", "motor.coil_resistance_ohm")
 BOUNDS = {"motor.coil_length_m": (5.0, 2000.0), "cycle.compressor_bore_m": (0.005, 0.2),
           "cycle.displacer_stroke_ratio": (0.05, 20.0), "cold_tip.leak_area_m2": (1e-5, 5e-3),
-          "cold_tip.heat_capacity_j_per_k": (0.1, 100.0), "motor.coil_resistance_ohm": (1.0, 6.0),
+          "cold_tip.heat_capacity_j_per_k": (0.1, 100.0),
+          "regenerator.film_conductance_w_per_k": (1.0, 1e4), "motor.coil_resistance_ohm": (1.0, 6.0),
           "cycle.phase_angle_deg": (20.0, 160.0), "cycle.compression_gap_m": (2e-4, 0.05)}
 SCALE_T1_K = 0.05
 SCALE_T2_K = 0.03
@@ -102,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--yaml", type=Path, default=ROOT / "config" / "plant.yaml")
     ap.add_argument("--from-defaults", action="store_true", help="start from the code defaults")
-    ap.add_argument("--max-nfev", type=int, default=80, help="bound on objective evaluations (~0.4 s each)")
+    ap.add_argument("--max-nfev", type=int, default=60, help="bound on objective evaluations (~0.4 s each)")
     ap.add_argument("--dry-run", action="store_true", help="fit and print, do not write the YAML")
     args = ap.parse_args(argv)
     base = PlantParams.defaults() if args.from_defaults else PlantParams.load(args.yaml)

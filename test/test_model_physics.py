@@ -92,3 +92,48 @@ def test_operating_point_is_finite_over_the_input_range():
         for i in (0.0, 0.01, 1.5, PARAMS.drive__max_current_a):
             op = operating_point(PARAMS, i, 0.0, te, 300.0)
             assert all(math.isfinite(getattr(op, f)) for f in ("stroke_m", "lift_w", "input_power_w"))
+
+
+def test_ntu_regenerator_ineffectiveness_grows_with_the_shuttled_charge():
+    h_a, f, cp = 40.0, 50.0, 20.786
+    ntu = lambda n: h_a / (2.0 * f * n * cp)  # noqa: E731
+    for n in (1e-5, 1e-4, 1e-3):
+        assert regenerator.ineffectiveness(h_a, f, cp, n) == pytest.approx(1.0 / (1.0 + ntu(n)), rel=1e-12)
+    values = [regenerator.ineffectiveness(h_a, f, cp, n) for n in (1e-5, 1e-4, 1e-3, 1e-2)]
+    assert all(a < b for a, b in itertools.pairwise(values))
+    assert regenerator.ineffectiveness(h_a, f, cp, 0.0) == 0.0
+
+
+def test_regenerator_loss_grows_faster_than_the_span_as_the_tip_cools():
+    # the NTU model: colder gas is denser, more charge is shuttled, the ineffectiveness rises with the span
+    assert PARAMS.regenerator__effectiveness_model == "ntu"
+    ratios = []
+    for t_e in (170.0, 150.0, 130.0):
+        op = operating_point(PARAMS, 1.6, 0.0, t_e, 305.0)
+        ratios.append(op.regen_loss_w / (op.stroke_m * (305.0 - t_e)))
+    assert all(a < b for a, b in itertools.pairwise(ratios))
+
+
+def test_two_node_cold_finger_mount_sits_q_over_g_above_the_tip():
+    from cryocooler_ros.model.steady_state import steady_state
+
+    g_m = PARAMS.cold_tip__mount_conductance_w_per_k
+    assert PARAMS.cold_tip__mount_heat_capacity_j_per_k > 0.0
+    r0, r1 = steady_state(PARAMS, 1.7, 0.0), steady_state(PARAMS, 1.7, 0.3)
+    assert r0["mount_k"] == pytest.approx(r0["cold_tip_k"], abs=1e-12)
+    assert r1["mount_k"] - r1["cold_tip_k"] == pytest.approx(0.3 / g_m, rel=1e-12)
+    # the tip balance (Table 1) does not depend on the link: a stiffer link gives the same no-load tip
+    stiff = PARAMS.with_values(cold_tip__mount_conductance_w_per_k=50.0 * g_m)
+    assert steady_state(stiff, 1.7)["cold_tip_k"] == pytest.approx(r0["cold_tip_k"], abs=1e-9)
+
+
+def test_two_node_cold_finger_delays_the_diode_behind_the_tip():
+    from cryocooler_ros.model.plant import Plant
+    from cryocooler_ros.model.steady_state import steady_state
+
+    t0 = steady_state(PARAMS, 1.7)["cold_tip_k"]
+    plant = Plant(PARAMS, t0)
+    plant.set_state(t0, steady_state(PARAMS, 1.7)["hot_tip_k"])
+    plant.advance(5.0, 2.2, 0.0)  # more current: the tip cools first, the mount and the diode follow
+    t_e, _, t_s, t_m = plant.state
+    assert t_e < t_m < t_s <= t0

@@ -117,17 +117,21 @@ def test_steady_state_decreases_smoothly_with_current():
 @pytest.mark.parametrize("load_w", [0.0, 0.5])
 def test_load_line_has_no_fold_on_a_fine_current_grid(load_w):
     # a fold (bistable steady state) shows up as a jump of the warm-start steady state between two grid currents
-    currents = np.arange(0.02, PARAMS.drive__max_current_a + 1e-9, 0.01)
+    # from 0.3 A: below it the barely driven tip sits within ~1 K of ambient and warms slightly with current (copper
+    # loss heats the warm end, the regenerator carries it down); docs/plant_model.md
+    # up to 2.4 A: the coldest tip (134.2 K) is reached near 2.5 A; beyond that optimum current the NTU regenerator
+    # loss and the copper loss grow faster than the lift and the tip warms again (docs/plant_model.md)
+    currents = np.round(np.arange(0.3, 2.4 + 1e-9, 0.01), 6)
     temps = np.array([steady_state(PARAMS, float(i), load_w)["cold_tip_k"] for i in currents])
     slopes = np.diff(temps) / np.diff(currents)
     assert np.all(slopes < 0.0)
     assert np.max(-slopes) < MAX_LOAD_LINE_SLOPE_K_PER_A
     # and the exact criterion: the inverse load line I(T_E) falls monotonically (one steady state per current)
-    assert np.all(load_line_fold(PARAMS, load_w) < 0.0)
+    assert np.all(load_line_fold(PARAMS, load_w) < 0.0)  # grid: from the 3 A tip (135.7 K) to ambient
 
 
 def test_inverse_load_line_round_trips():
-    for i in (1.2, 1.48, 1.83, 2.5):
+    for i in (1.2, 1.48, 1.83, 2.2):
         t = steady_state(PARAMS, i, 0.2)["cold_tip_k"]
         assert current_for_cold_tip(PARAMS, t, 0.2) == pytest.approx(i, rel=1e-6)
 

@@ -20,11 +20,11 @@ TABLE1_TOL_K = 0.35
 TABLE2_TOL_K = 0.1
 COOLDOWN_REL_TOL = 0.10
 #: Table 1 rows the calibrated model misses (documented in docs/plant_model.md); strict, so a fix shows up.
-_KNEE = ("the fold-free load line cannot bend as sharply as the paper's knee between 1.48 and 1.55 A "
-         "(monotonicity constraint active); see docs/plant_model.md")
-TABLE1_KNOWN_MISSES = {1.48: _KNEE, 1.55: _KNEE, 1.83: "same compromise pulls the cold end; see docs/plant_model.md"}
-#: Regression bound on the documented misses (K): the shipped calibration's worst row is 1.73 K.
-TABLE1_MISS_BOUND_K = 2.0
+_SHAPE = ("NTU regenerator + gas-spring load line still too shallow between 1.48 and 1.55 A and too steep between "
+          "1.55 and 1.69 A (residuals +0.61 / -0.65 K); see docs/plant_model.md")
+TABLE1_KNOWN_MISSES = {1.55: _SHAPE, 1.69: _SHAPE}
+#: Regression bound on the documented misses (K): the shipped calibration's worst row is 0.65 K.
+TABLE1_MISS_BOUND_K = 0.8
 
 
 @functools.cache

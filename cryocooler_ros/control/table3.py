@@ -10,7 +10,7 @@ duration; the choices are in :class:`Table3Setup` and docs/controller.md):
 3. After the set-point response, a ``load_w`` heat pulse of ``pulse_s`` seconds: peak deviation, its time and
    settling time back inside the same band.
 
-The band is ``band_fraction`` of the step (2 % of the 15 K step = 0.3 K); the peak
+The band is ``band_fraction`` of the step (2 % of the 10 K step = 0.2 K); the peak
 is the first sample within ``resolution_k`` of the extreme (a monotonic response has no peak worth the name; the
 diode's resolution decides when it "arrives").
 """
@@ -61,10 +61,10 @@ class Table3Setup:
 
     initial_setpoint_k: float = 151.0
     """Operating point before the step (the paper's 151 K)."""
-    step_k: float = -15.0
+    step_k: float = -10.0
     """Set-point step (K); negative = colder."""
     band_fraction: float = 0.02
-    """Settling band as a fraction of |step_k| (2 %: 0.3 K for the 15 K step), used for both responses."""
+    """Settling band as a fraction of |step_k| (2 %: 0.2 K for the 10 K step), used for both responses."""
     load_w: float = 0.5
     """Disturbance: heat pulse on the cold tip (W), as in the paper."""
     pulse_s: float = 18.0

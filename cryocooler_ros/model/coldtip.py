@@ -9,13 +9,24 @@ refrigeration minus the regenerator loss).
 Hot tip (eq 3, lumped with the motor and the compressor housing): ``C_H dT_C/dt = Q_rej - G_rej (T_C - T_ab)``,
 with ``Q_rej`` everything the machine dumps at the warm end (input power plus net lift).
 
-Sensor mount: the diode sits on a mount coupled to the tip: ``tau_m dT_m/dt = T_E - T_m`` (``tau_m = 0`` means the
-diode reads the tip directly).
+Two-node cold finger (``cold_tip.mount_heat_capacity_j_per_k`` > 0): the expansion-space tip node (``C_E``: the
+cold-end heat exchanger, the gas and the cold end of the finger wall, which takes the base load) and the
+cold-finger / detector-mount node (``C_M``: the mount mass, the detector and the diode) are linked by a conductance
+``G_m`` (the cold-end cap and the mount interface):
+
+``C_E dT_E/dt = G_m (T_M - T_E) + h A_s (T_ab - T_E) - Q_lift``, ``C_M dT_M/dt = Q_ab - G_m (T_M - T_E)``.
+
+In steady state with no detector load the mount is at the tip temperature (Table 1 does not depend on ``G_m``);
+a detector load warms the mount by ``Q_ab / G_m``. The pair adds the second thermal lag a real cold finger has
+(distributed mass) between the refrigeration and the diode.
+
+Sensor: the diode sits on a mount coupled to the tip: ``tau_m dT_m/dt = T_M - T_m`` (``T_M`` the mount node, or the tip
+with a single node; ``tau_m = 0`` means the diode reads it directly).
 """
 
 from __future__ import annotations
 
-__all__ = ["cold_tip_rate_k_s", "hot_tip_rate_k_s", "leak_w", "mount_rate_k_s"]
+__all__ = ["cold_tip_rate_k_s", "hot_tip_rate_k_s", "leak_w", "link_w", "mount_node_rate_k_s", "mount_rate_k_s"]
 
 
 def leak_w(conductance_w_per_k: float, ambient_k: float, t_e_k: float) -> float:
@@ -32,6 +43,16 @@ def hot_tip_rate_k_s(heat_capacity_j_per_k: float, rejected_w: float, conductanc
                      t_c_k: float, ambient_k: float) -> float:
     """``dT_C/dt`` (K/s) of the hot-tip balance."""
     return (rejected_w - conductance_w_per_k * (t_c_k - ambient_k)) / heat_capacity_j_per_k
+
+
+def link_w(conductance_w_per_k: float, t_mount_k: float, t_e_k: float) -> float:
+    """Heat from the mount node into the tip node ``G_m (T_M - T_E)`` (W)."""
+    return conductance_w_per_k * (t_mount_k - t_e_k)
+
+
+def mount_node_rate_k_s(heat_capacity_j_per_k: float, load_w: float, link: float) -> float:
+    """``dT_M/dt`` (K/s) of the mount node: detector load in, link to the tip out."""
+    return (load_w - link) / heat_capacity_j_per_k
 
 
 def mount_rate_k_s(time_constant_s: float, t_e_k: float, t_m_k: float) -> float:

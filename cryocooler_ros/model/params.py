@@ -59,6 +59,10 @@ PLANT_PARAMS: tuple[ParamSpec, ...] = (
        "J/(mol K)", 1.0, 100.0),
     # --- regenerator, eqs 4-6, 8-10 ---------------------------------------------------------------------------
     _P("regenerator.effectiveness", "float", 0.98, "regenerator effectiveness epsilon (paper: 0.98)", "", 0.0, 1.0),
+    _P("regenerator.effectiveness_model", "str", "constant", "constant: eps = effectiveness; ntu: eps = NTU/(1+NTU) "
+       "from the film conductance and the shuttled charge", "", choices=("constant", "ntu")),
+    _P("regenerator.film_conductance_w_per_k", "float", 50.0, "matrix-gas film conductance hA (ntu model)", "W/K",
+       1e-3, 1e6),
     _P("regenerator.porosity", "float", 0.6, "void fraction of the cold finger holding gas (assumed)", "", 0.01,
        0.99),
     _P("regenerator.matrix_heat_capacity_j_per_k", "float", 20.0, "matrix heat capacity M_r*C_pr (assumed)",
@@ -66,6 +70,10 @@ PLANT_PARAMS: tuple[ParamSpec, ...] = (
     # --- cold tip, eq 7 --------------------------------------------------------------------------------------
     _P("cold_tip.heat_capacity_j_per_k", "float", 3.0, "effective cold-tip heat capacity (calibrated)", "J/K",
        1e-3, 1e5),
+    _P("cold_tip.mount_heat_capacity_j_per_k", "float", 0.0, "heat capacity of the cold-finger / detector-mount "
+       "node that carries the detector and the diode (0 = single node: mount = tip)", "J/K", 0.0, 1e5),
+    _P("cold_tip.mount_conductance_w_per_k", "float", 1.0, "conductance between the expansion-space tip node and "
+       "the mount node", "W/K", 1e-4, 1e4),
     _P("cold_tip.h_w_per_m2_k", "float", 50.481, "base-load convection coefficient h (paper: 50.481)",
        "W/(m^2 K)", 0.0, 1e4),
     _P("cold_tip.leak_area_m2", "float", 1.6e-4, "effective base-load area A_s (calibrated; nominal pi*d*L)",
@@ -157,9 +165,13 @@ class PlantParams:
     cycle__gas_constant_j_per_mol_k: float
     cycle__gas_cp_j_per_mol_k: float
     regenerator__effectiveness: float
+    regenerator__effectiveness_model: str
+    regenerator__film_conductance_w_per_k: float
     regenerator__porosity: float
     regenerator__matrix_heat_capacity_j_per_k: float
     cold_tip__heat_capacity_j_per_k: float
+    cold_tip__mount_heat_capacity_j_per_k: float
+    cold_tip__mount_conductance_w_per_k: float
     cold_tip__h_w_per_m2_k: float
     cold_tip__leak_area_m2: float
     cold_tip__ambient_k: float

@@ -69,6 +69,14 @@ def _conductance(p: PlantParams) -> float:
     return p.cold_tip__h_w_per_m2_k * p.cold_tip__leak_area_m2
 
 
+def regen_ineffectiveness(p: PlantParams, shuttle_mol: float) -> float:
+    """``1 - eps`` for one cycle's shuttled charge (mol): fixed, or from the NTU (:mod:`.regenerator`)."""
+    if p.regenerator__effectiveness_model == "ntu":
+        return regenerator.ineffectiveness(p.regenerator__film_conductance_w_per_k, p.drive__frequency_hz,
+                                           p.cycle__gas_cp_j_per_mol_k, shuttle_mol)
+    return 1.0 - p.regenerator__effectiveness
+
+
 def _core(p: PlantParams, g: cycle.Geometry, current_a: float, t_e: float, t_c: float
           ) -> tuple[float, float, float, float, float, float, cycle.GasCoefficients, motor.MotorResponse]:
     """(stroke, input power, net lift, gross lift, regen loss, rejected, coefficients, motor) at one state."""
@@ -81,8 +89,8 @@ def _core(p: PlantParams, g: cycle.Geometry, current_a: float, t_e: float, t_c: 
     p_in = motor.electrical_power_w(current_a, p.motor__coil_resistance_ohm, x, g.omega_rad_s,
                                     p.motor__damping_n_s_per_m + gc.gas_damping_n_s_per_m)
     gross = f * gc.lift_j_per_m2 * x * x
-    loss = f * (1.0 - p.regenerator__effectiveness) * gc.shuttle_mol_per_m * x * p.cycle__gas_cp_j_per_mol_k * (
-        t_c - t_e)
+    n = gc.shuttle_mol_per_m * x
+    loss = f * regen_ineffectiveness(p, n) * n * p.cycle__gas_cp_j_per_mol_k * (t_c - t_e)
     lift = gross - loss
     return x, p_in, lift, gross, loss, p_in + lift, gc, mr
 
@@ -92,7 +100,8 @@ def operating_point(p: PlantParams, current_a: float, load_w: float, t_e_k: floa
     """The full :class:`OperatingPoint` at the given current (A), load (W) and tip temperatures (K)."""
     g = cycle.geometry(p) if g is None else g
     x, p_in, lift, gross, loss, rej, gc, mr = _core(p, g, current_a, t_e_k, t_c_k)
-    rx = regenerator.exchange(p.regenerator__effectiveness, gc.shuttle_mol_per_m * x, p.cycle__gas_cp_j_per_mol_k,
+    n = gc.shuttle_mol_per_m * x
+    rx = regenerator.exchange(1.0 - regen_ineffectiveness(p, n), n, p.cycle__gas_cp_j_per_mol_k,
                               t_c_k, t_e_k, p.regenerator__matrix_heat_capacity_j_per_k)
     return OperatingPoint(
         current_a=current_a, load_w=load_w, cold_tip_k=t_e_k, hot_tip_k=t_c_k, stroke_m=x, phase_rad=mr.phase_rad,
@@ -119,19 +128,38 @@ def check_inputs(p: PlantParams, current_a: float, load_w: float, dt_s: float | 
             raise RangeError(f"{name}: {value!r} is outside [{lo:g}, {hi:g}] {unit}")
 
 
-def rates(p: PlantParams, g: cycle.Geometry, state: tuple[float, float, float], current_a: float, load_w: float
-          ) -> tuple[float, float, float]:
-    """``(dT_E/dt, dT_C/dt, dT_m/dt)`` (K/s) for state ``(T_E, T_C, T_m)``."""
-    t_e, t_c, t_m = state
+State = tuple[float, float, float, float]
+"""Slow states ``(T_E, T_C, T_s, T_M)`` (K): expansion-space tip, hot tip, diode reading, cold-finger mount."""
+
+
+def _two_node(p: PlantParams) -> bool:
+    return p.cold_tip__mount_heat_capacity_j_per_k > 0.0
+
+
+def rates(p: PlantParams, g: cycle.Geometry, state: State, current_a: float, load_w: float
+          ) -> tuple[float, float, float, float]:
+    """``(dT_E/dt, dT_C/dt, dT_s/dt, dT_M/dt)`` (K/s) for state ``(T_E, T_C, T_s, T_M)``.
+
+    Two-node cold finger (``cold_tip.mount_heat_capacity_j_per_k`` > 0): the detector load enters the mount node,
+    which exchanges ``G_m (T_M - T_E)`` with the tip node; the base load and the refrigeration act on the tip node;
+    the diode lags the mount. With a zero mount capacity the mount is the tip (single node, load on the tip).
+    """
+    t_e, t_c, t_s, t_m = state
     t_e = max(t_e, _MIN_K)
     _, _, lift, _, _, rej, _, _ = _core(p, g, current_a, t_e, t_c)
-    d_e = coldtip.cold_tip_rate_k_s(p.cold_tip__heat_capacity_j_per_k, load_w,
-                                    coldtip.leak_w(_conductance(p), p.cold_tip__ambient_k, t_e), lift)
+    leak = coldtip.leak_w(_conductance(p), p.cold_tip__ambient_k, t_e)
+    if _two_node(p):
+        link = coldtip.link_w(p.cold_tip__mount_conductance_w_per_k, t_m, t_e)
+        d_e = coldtip.cold_tip_rate_k_s(p.cold_tip__heat_capacity_j_per_k, link, leak, lift)
+        d_m = coldtip.mount_node_rate_k_s(p.cold_tip__mount_heat_capacity_j_per_k, load_w, link)
+    else:
+        d_e = coldtip.cold_tip_rate_k_s(p.cold_tip__heat_capacity_j_per_k, load_w, leak, lift)
+        d_m = d_e
     d_c = coldtip.hot_tip_rate_k_s(p.hot_tip__heat_capacity_j_per_k, rej, p.hot_tip__rejection_conductance_w_per_k,
                                    t_c, p.cold_tip__ambient_k)
     tau = p.sensor__mount_time_constant_s
-    d_m = coldtip.mount_rate_k_s(tau, t_e, t_m) if tau > 0 else d_e
-    return d_e, d_c, d_m
+    d_s = coldtip.mount_rate_k_s(tau, t_m, t_s) if tau > 0 else d_m
+    return d_e, d_c, d_s, d_m
 
 
 @dataclass(frozen=True)
@@ -169,15 +197,15 @@ class Plant:
         if not math.isfinite(t0) or not _MIN_K <= t0 <= 2.0 * params.cold_tip__ambient_k:
             raise RangeError(f"initial_cold_tip_k: {t0!r} is outside [{_MIN_K:g}, "
                              f"{2.0 * params.cold_tip__ambient_k:g}] K")
-        self._state = (float(t0), float(params.cold_tip__ambient_k), float(t0))
+        self._state: State = (float(t0), float(params.cold_tip__ambient_k), float(t0), float(t0))
         self._time_s = 0.0
         self._current_a = 0.0
         self._load_w = 0.0
 
     # --- state ----------------------------------------------------------------------------------------------
     @property
-    def state(self) -> tuple[float, float, float]:
-        """``(T_E, T_C, T_m)`` in K."""
+    def state(self) -> State:
+        """``(T_E, T_C, T_s, T_M)`` in K: tip (expansion space), hot tip, diode reading, cold-finger mount."""
         return self._state
 
     @property
@@ -185,13 +213,17 @@ class Plant:
         """Simulated time since construction (s)."""
         return self._time_s
 
-    def set_state(self, cold_tip_k: float, hot_tip_k: float | None = None, mount_k: float | None = None) -> None:
-        """Set the slow states (K); unspecified hot tip / mount: ambient / the cold tip."""
-        for name, v in (("cold_tip_k", cold_tip_k), ("hot_tip_k", hot_tip_k), ("mount_k", mount_k)):
+    def set_state(self, cold_tip_k: float, hot_tip_k: float | None = None, mount_k: float | None = None,
+                  finger_k: float | None = None) -> None:
+        """Set the slow states (K): tip, hot tip (default ambient), diode reading ``mount_k`` and cold-finger mount
+        node ``finger_k`` (both default: the cold tip)."""
+        for name, v in (("cold_tip_k", cold_tip_k), ("hot_tip_k", hot_tip_k), ("mount_k", mount_k),
+                        ("finger_k", finger_k)):
             if v is not None and (not math.isfinite(v) or v < _MIN_K):
                 raise RangeError(f"{name}: {v!r} is outside [{_MIN_K:g}, inf) K")
         self._state = (float(cold_tip_k), float(self.params.cold_tip__ambient_k if hot_tip_k is None else hot_tip_k),
-                       float(cold_tip_k if mount_k is None else mount_k))
+                       float(cold_tip_k if mount_k is None else mount_k),
+                       float(cold_tip_k if finger_k is None else finger_k))
 
     # --- fast path ------------------------------------------------------------------------------------------
     def advance(self, dt_s: float, current_a: float, load_w: float) -> None:
@@ -211,20 +243,15 @@ class Plant:
         check_inputs(p, current_a, load_w, dt * n)
         g = self._g
         out = np.empty((11, n))
-        t_e, t_c, t_m = self._state
-        tau = p.sensor__mount_time_constant_s
-        cond = _conductance(p)
+        y = self._state
         for k in range(n):
-            op = operating_point(p, current_a, load_w, max(t_e, _MIN_K), t_c, g)
-            d_e = coldtip.cold_tip_rate_k_s(p.cold_tip__heat_capacity_j_per_k, load_w,
-                                            coldtip.leak_w(cond, p.cold_tip__ambient_k, t_e), op.lift_w)
-            d_c = coldtip.hot_tip_rate_k_s(p.hot_tip__heat_capacity_j_per_k, op.rejected_heat_w,
-                                           p.hot_tip__rejection_conductance_w_per_k, t_c, p.cold_tip__ambient_k)
-            t_m_new = t_e + (t_m - t_e) * math.exp(-dt / tau) if tau > 0 else t_e + d_e * dt
-            t_e, t_c, t_m = t_e + d_e * dt, t_c + d_c * dt, t_m_new
-            out[:, k] = (self._time_s + (k + 1) * dt, t_e, t_c, t_m, op.stroke_m, op.pressure_swing_pa,
+            op = operating_point(p, current_a, load_w, max(y[0], _MIN_K), y[1], g)
+            d = rates(p, g, y, current_a, load_w)
+            y = tuple(a + b * dt for a, b in zip(y, d, strict=True))
+            y = (max(y[0], _MIN_K), y[1], max(y[2], _MIN_K), max(y[3], _MIN_K))
+            out[:, k] = (self._time_s + (k + 1) * dt, y[0], y[1], y[2], op.stroke_m, op.pressure_swing_pa,
                          op.swept_volume_m3, op.cycle_work_j, op.rejected_heat_w, op.input_power_w, op.lift_w)
-        self._state = (t_e, t_c, t_m)
+        self._state = y
         self._time_s += n * dt
         self._current_a, self._load_w = float(current_a), float(load_w)
         return CycleHistory(*out)
@@ -232,7 +259,7 @@ class Plant:
     # --- outputs --------------------------------------------------------------------------------------------
     def operating_point(self) -> OperatingPoint:
         """The :class:`OperatingPoint` at the present state and last inputs."""
-        t_e, t_c, _ = self._state
+        t_e, t_c, _, _ = self._state
         return operating_point(self.params, self._current_a, self._load_w, t_e, t_c, self._g)
 
     def telemetry(self) -> dict[str, float]:
@@ -245,6 +272,7 @@ class Plant:
             "regen_matrix_hot_k", "regen_matrix_cold_k")}
         tm["stroke_phase_rad"] = float(op.phase_rad)
         tm["sensor_mount_k"] = float(self._state[2])
+        tm["finger_mount_k"] = float(self._state[3])
         tm["time_s"] = float(self._time_s)
         return tm
 
@@ -260,20 +288,24 @@ class Plant:
 def max_substep_s(p: PlantParams) -> float:
     """The fast path's sub-step (s): ``simulation.max_step_s``, and at most half the fastest linear time constant.
 
-    The fastest slow-state time constants are the sensor mount's ``tau_m`` and the hot tip's ``C_H / G_rej``; the
-    cold tip is slower (``C_E`` over the leak plus the lift's temperature derivative, tens of seconds). Half of the
-    fastest keeps classical RK4 well inside its stability limit (``h / tau < 2.78``) and accurate, for any caller
-    ``dt_s``.
+    The fastest slow-state time constants are the sensor's ``tau_m``, the hot tip's ``C_H / G_rej`` and, with the
+    two-node cold finger, the tip's and the mount's ``C / G_m``; the tip's own balance is slower (``C_E`` over the
+    leak plus the lift's temperature derivative). Half of the fastest keeps classical RK4 well inside its
+    stability limit (``h / tau < 2.78``) and accurate, for any caller ``dt_s``.
     """
     taus = [p.hot_tip__heat_capacity_j_per_k / p.hot_tip__rejection_conductance_w_per_k]
     if p.sensor__mount_time_constant_s > 0.0:
         taus.append(p.sensor__mount_time_constant_s)
+    if _two_node(p):
+        g_m = p.cold_tip__mount_conductance_w_per_k
+        taus.append(p.cold_tip__mount_heat_capacity_j_per_k * p.cold_tip__heat_capacity_j_per_k
+                    / (g_m * (p.cold_tip__mount_heat_capacity_j_per_k + p.cold_tip__heat_capacity_j_per_k)))
     return min(p.simulation__max_step_s, _STEP_PER_TAU * min(taus))
 
 
-def integrate(p: PlantParams, g: cycle.Geometry, state: tuple[float, float, float], dt_s: float, current_a: float,
-              load_w: float) -> tuple[float, float, float]:
-    """RK4 over ``dt_s`` in equal sub-steps of at most ``simulation.max_step_s``; returns the new state."""
+def integrate(p: PlantParams, g: cycle.Geometry, state: State, dt_s: float, current_a: float,
+              load_w: float) -> State:
+    """RK4 over ``dt_s`` in equal sub-steps of at most :func:`max_substep_s`; returns the new state."""
     if dt_s <= 0.0:
         return state
     n = max(1, math.ceil(dt_s / max_substep_s(p) - 1e-9))
@@ -286,7 +318,7 @@ def integrate(p: PlantParams, g: cycle.Geometry, state: tuple[float, float, floa
         k4 = rates(p, g, tuple(a + h * b for a, b in zip(y, k3, strict=True)), current_a, load_w)
         y = tuple(a + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
                   for a, b1, b2, b3, b4 in zip(y, k1, k2, k3, k4, strict=True))
-        y = (max(y[0], _MIN_K), y[1], max(y[2], _MIN_K))
+        y = (max(y[0], _MIN_K), y[1], max(y[2], _MIN_K), max(y[3], _MIN_K))
     return y
 
 
@@ -295,15 +327,15 @@ def cooldown_solve_ivp(p: PlantParams, current_a: float, duration_s: float, load
                        n_out: int = 1201) -> tuple[np.ndarray, np.ndarray]:
     """The same equations integrated by ``scipy.integrate.solve_ivp`` (LSODA) for benchmarks and cross-checks.
 
-    Returns ``(time_s, states)`` with ``states`` of shape ``(3, n_out)``: rows T_E, T_C, T_m (K).
+    Returns ``(time_s, states)`` with ``states`` of shape ``(4, n_out)``: rows T_E, T_C, T_s, T_M (K).
     """
     from scipy.integrate import solve_ivp
 
     check_inputs(p, current_a, load_w, duration_s)
     g = cycle.geometry(p)
     t0 = p.cold_tip__initial_k if initial_cold_tip_k is None else initial_cold_tip_k
-    y0 = [t0, p.cold_tip__ambient_k, t0]
+    y0 = [t0, p.cold_tip__ambient_k, t0, t0]
     t_eval = np.linspace(0.0, duration_s, n_out)
-    sol = solve_ivp(lambda _t, y: rates(p, g, (y[0], y[1], y[2]), current_a, load_w), (0.0, duration_s), y0,
+    sol = solve_ivp(lambda _t, y: rates(p, g, (y[0], y[1], y[2], y[3]), current_a, load_w), (0.0, duration_s), y0,
                     method="LSODA", t_eval=t_eval, rtol=rtol, atol=atol)
     return sol.t, sol.y

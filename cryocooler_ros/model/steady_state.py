@@ -10,13 +10,13 @@ from scipy.optimize import brentq
 from ..errors import RangeError
 from . import cycle
 from .params import PlantParams
-from .plant import OperatingPoint, _core, check_inputs, operating_point
+from .plant import OperatingPoint, _core, check_inputs, operating_point, regen_ineffectiveness
 
 __all__ = ["current_for_cold_tip", "hot_tip_for", "load_line_fold", "steady_operating_point", "steady_state"]
 
 _T_LOW_K = 2.0
 _SCAN_POINTS = 120
-_HOT_TIP_ITERATIONS = 8
+_HOT_TIP_ITERATIONS = 30
 
 
 def hot_tip_for(p: PlantParams, g: cycle.Geometry, current_a: float, t_e_k: float) -> float:
@@ -71,7 +71,44 @@ def steady_state(p: PlantParams, current_a: float, load_w: float = 0.0) -> dict[
     op = steady_operating_point(p, current_a, load_w)
     return {"current_a": float(current_a), "load_w": float(load_w), "cold_tip_k": op.cold_tip_k,
             "input_power_w": op.input_power_w, "stroke_m": op.stroke_m, "hot_tip_k": op.hot_tip_k,
-            "lift_w": op.lift_w, "leak_w": op.leak_w}
+            "lift_w": op.lift_w, "leak_w": op.leak_w, "mount_k": _mount_k(p, op)}
+
+
+def _mount_k(p: PlantParams, op: OperatingPoint) -> float:
+    """The steady mount-node (detector) temperature: the tip plus ``Q_ab / G_m`` with a two-node cold finger."""
+    if p.cold_tip__mount_heat_capacity_j_per_k > 0.0:
+        return op.cold_tip_k + op.load_w / p.cold_tip__mount_conductance_w_per_k
+    return op.cold_tip_k
+
+
+def _stroke_for_lift(p: PlantParams, gc: cycle.GasCoefficients, t_c: float, t_e: float, need_w: float) -> float:
+    """The smallest stroke (m) whose net lift at (``t_c``, ``t_e``) is ``need_w`` (W).
+
+    Gross lift ``a X^2``; regenerator loss ``c (1 - eps) n`` with ``n = s X``: a constant ``1 - eps`` gives a
+    quadratic, the NTU model (``1 - eps = n / (n + H)``) a cubic ``a s X^3 + (a H - c s^2) X^2 - need s X - need H``.
+    """
+    f = p.drive__frequency_hz
+    a = f * gc.lift_j_per_m2
+    s_n = gc.shuttle_mol_per_m
+    c = f * p.cycle__gas_cp_j_per_mol_k * (t_c - t_e)
+    if p.regenerator__effectiveness_model != "ntu":
+        b = regen_ineffectiveness(p, 1.0) * s_n * c
+        return (b + math.sqrt(b * b + 4.0 * a * need_w)) / (2.0 * a)
+    h = p.regenerator__film_conductance_w_per_k / (2.0 * f * p.cycle__gas_cp_j_per_mol_k)
+    x0 = math.sqrt(need_w / a)  # scale: the stroke without loss; the cubic in u = X / x0 is well conditioned
+    roots = np.roots([a * s_n * x0**3, (a * h - c * s_n * s_n) * x0**2, -need_w * s_n * x0, -need_w * h])
+    real = roots.real[(np.abs(roots.imag) <= 1e-6 * np.abs(roots)) & (roots.real > 0.0)]
+    if real.size == 0:
+        return math.inf
+    x = float(real.min()) * x0
+    for _ in range(3):  # Newton polish on the exact balance a X^2 - c n^2 / (n + H) - need
+        n = s_n * x
+        g = a * x * x - c * n * n / (n + h) - need_w
+        dg = 2.0 * a * x - c * s_n * (n * n + 2.0 * n * h) / (n + h) ** 2
+        if dg == 0.0:
+            break
+        x -= g / dg
+    return x
 
 
 def current_for_cold_tip(p: PlantParams, cold_tip_k: float, load_w: float = 0.0,
@@ -91,17 +128,13 @@ def current_for_cold_tip(p: PlantParams, cold_tip_k: float, load_w: float = 0.0,
     if not cold_tip_k >= _T_LOW_K or not need > 0.0:
         t_top = t_a + load_w / conductance if conductance > 0.0 else math.inf
         raise RangeError(f"cold_tip_k: {cold_tip_k!r} is outside [{_T_LOW_K:g}, {t_top:g}) K (the tip with no drive)")
-    f = p.drive__frequency_hz
     w = g.omega_rad_s
     force_per_a = p.motor__coil_length_m * p.motor__flux_density_t
     t_c = t_a
     current = 0.0
     for _ in range(_HOT_TIP_ITERATIONS):
         gc = cycle.gas_coefficients(g, t_c, cold_tip_k)
-        a = f * gc.lift_j_per_m2
-        b = f * (1.0 - p.regenerator__effectiveness) * gc.shuttle_mol_per_m * p.cycle__gas_cp_j_per_mol_k * (
-            t_c - cold_tip_k)
-        stroke = (b + math.sqrt(b * b + 4.0 * a * need)) / (2.0 * a)
+        stroke = _stroke_for_lift(p, gc, t_c, cold_tip_k, need)
         z = math.hypot(p.motor__spring_n_per_m + gc.gas_spring_n_per_m - p.motor__moving_mass_kg * w * w,
                        (p.motor__damping_n_s_per_m + gc.gas_damping_n_s_per_m) * w)
         current = stroke * z / force_per_a

@@ -83,9 +83,11 @@ def current_for_steady(p: PlantParams, target_k: float, load_w: float = 0.0) -> 
     return float(brentq(lambda i: steady_operating_point(p, i, load_w).cold_tip_k - target_k, lo, hi, xtol=1e-7))
 
 
-def _steady_state_tuple(p: PlantParams, current_a: float, load_w: float) -> tuple[float, float, float]:
+def _steady_state_tuple(p: PlantParams, current_a: float, load_w: float) -> tuple[float, float, float, float]:
     op = steady_operating_point(p, current_a, load_w)
-    return (op.cold_tip_k, op.hot_tip_k, op.cold_tip_k)
+    mount = op.cold_tip_k + (load_w / p.cold_tip__mount_conductance_w_per_k
+                             if p.cold_tip__mount_heat_capacity_j_per_k > 0.0 else 0.0)
+    return (op.cold_tip_k, op.hot_tip_k, mount, mount)
 
 
 def pulse_response(p: PlantParams, current_a: float, load_w: float, duration_s: float
@@ -137,7 +139,7 @@ def cooldown(p: PlantParams, with_trace: bool = False) -> dict:
     final = steady_operating_point(p, i_c, 0.0).cold_tip_k
     band = p.validation__cooldown_band_k
     t_a = p.cold_tip__ambient_k
-    y = (t_a, t_a, t_a)
+    y = (t_a, t_a, t_a, t_a)
     t = 0.0
     times, temps = [0.0], [t_a]
     done = math.nan

@@ -3,8 +3,8 @@
 Inputs: motor current command (A) and detector heat load (W); each sample is checked (finite, within the
 drive's limits) and a bad one is rejected, counted and shown in the plant state, the last valid value staying
 in force. Outputs: the diode reading as ``sensor_msgs/Temperature`` (degrees Celsius, as the message defines),
-the plant state (``diagnostic_msgs/DiagnosticStatus``) and, in lock-step simulated time, ``/clock``: the plant
-is the clock master (:class:`cryocooler_ros.ros.lockstep.ClockMaster`).
+the plant state (``diagnostic_msgs/DiagnosticStatus``) and, in lock-step simulated time, ``/clock`` (at every time a
+node acts): the plant is the clock master (:class:`cryocooler_ros.ros.lockstep.ClockMaster`).
 """
 
 from __future__ import annotations
@@ -15,7 +15,6 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64
 
@@ -79,7 +78,6 @@ class PlantSimulatorNode(Node):
                 end_ns=to_ns(end) if end > 0 else None, rate=self.params["sim.rate"], on_end=self._on_end,
                 ack_timeout_s=self.params["lockstep.ack_timeout_s"])
             factory = self.master
-            self.clock_pub = self.create_publisher(Clock, "/clock", STREAM)
         else:
             self.master = None
             factory = None
@@ -126,7 +124,6 @@ class PlantSimulatorNode(Node):
         if dt_ns > 0:
             self.plant.advance(dt_ns / NS_PER_S, self.current_a, self.load_w)
         self.t_ns = t_ns
-        self.clock_pub.publish(Clock(clock=self._stamp()))
         if t_ns % self.sensor_period_ns == 0:
             self.publish_sample()
         if t_ns % self.state_period_ns == 0:

@@ -331,6 +331,10 @@ class ClockMaster:
         self._t0_wall_ns = 0
         self._timer = None
         self._tick_pubs = {n: node.create_publisher(DiagnosticStatus, tick_topic(n), STREAM) for n in participants}
+        from rosgraph_msgs.msg import Clock as ClockMsg
+
+        self._clock_msg = ClockMsg
+        self._clock_pub = node.create_publisher(ClockMsg, "/clock", STREAM)
         self._ack_sub = node.create_subscription(DiagnosticStatus, ACK_TOPIC, self._ack_callback, STREAM)
         self._start_timer = node.create_timer(HELLO_PERIOD_S, self._start_check, clock=self._wall)
         self._all_hello_at: int | None = None
@@ -418,7 +422,14 @@ class ClockMaster:
                 if n in self._phase and self._next.get(n) is not None and self._next[n] <= t_ns]
 
     def _begin_time(self, t_ns: int) -> None:
-        """At ``t_ns`` (plant already advanced): run the phases of the due participants in order."""
+        """At ``t_ns`` (plant already advanced): publish ``/clock``, run the phases of the due participants.
+
+        ``/clock`` goes out only at times some participant acts (not at the plant's own intermediate samples,
+        which carry their time in their header): every ``use_sim_time`` node wakes for each clock message.
+        """
+        from builtin_interfaces.msg import Time
+
+        self._clock_pub.publish(self._clock_msg(clock=Time(sec=t_ns // NS_PER_S, nanosec=t_ns % NS_PER_S)))
         self._t_ns = t_ns
         self._cur_phase = -1
         self._next_phase()

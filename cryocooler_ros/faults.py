@@ -18,13 +18,16 @@ import numpy as np
 
 from .paramspec import ParamSpec
 
-FAULT_KINDS = ("none", "stuck", "nan", "dropout", "open", "short", "noise_burst", "drift")
+FAULT_KINDS = ("none", "stuck", "nan", "invalid", "dropout", "open", "short", "noise_burst", "drift")
+"""Fault kinds; ``invalid`` is another name for ``nan`` that survives params files whose writer leaves the string
+``nan`` unquoted (the ROS YAML parser then reads a float NaN and the node refuses the value)."""
 
 SENSOR_FAULT_SPECS = (
     ParamSpec("fault.sensor", "str", "none", "injected sensor fault", choices=FAULT_KINDS),
-    ParamSpec("fault.start_s", "float", 0.0, "simulated time the fault starts (0 = at once)", "s", 0.0, 1e9),
-    ParamSpec("fault.duration_s", "float", 0.0, "fault duration (0 = until fault.sensor is set to none)", "s",
+    ParamSpec("fault.start_s", "float", 0.0, "time since the plant started at which the fault starts (0 = now)", "s",
               0.0, 1e9),
+    ParamSpec("fault.duration_s", "float", 0.0, "fault duration, from its start (0 = until fault.sensor is set to "
+              "none)", "s", 0.0, 1e9),
     ParamSpec("fault.open_voltage_v", "float", 2.5, "diode voltage read with an open circuit (source compliance)",
               "V", 0.0, 20.0),
     ParamSpec("fault.short_voltage_v", "float", 0.0, "diode voltage read with a short circuit", "V", 0.0, 1.0),
@@ -62,6 +65,7 @@ class SensorFaults:
         self.cfg = dict(cfg)
         self._stuck: FaultReading | None = None
         self._last: FaultReading | None = None
+        self._began_s: float | None = None
         self._rng = np.random.default_rng(int(cfg.get("fault.seed", 7)))
 
     @classmethod
@@ -77,9 +81,20 @@ class SensorFaults:
         return self.kind
 
     def _on(self, t_s: float) -> bool:
-        if self.kind == "none" or t_s < self.start_s:
+        """Whether the fault acts at ``t_s``. With ``start_s`` 0 ("at once") the fault starts at the first sample
+        after it was configured and lasts ``duration_s`` from there, on any clock (lock-step simulated time or
+        the wall clock of a real-time graph, whose origin is not 0)."""
+        if self.kind == "none":
             return False
-        return self.duration_s == 0.0 or t_s < self.start_s + self.duration_s
+        if self.start_s == 0.0:
+            if self._began_s is None:
+                self._began_s = t_s
+            start = self._began_s
+        else:
+            start = self.start_s
+        if t_s < start:
+            return False
+        return self.duration_s == 0.0 or t_s < start + self.duration_s
 
     def apply(self, t_s: float, true_k: float, sensor: Any) -> FaultReading | None:
         """The readout at ``t_s`` for a diode at ``true_k``; None means no sample (dropout)."""
@@ -96,7 +111,7 @@ class SensorFaults:
             if self._stuck is None:
                 self._stuck = self._last or FaultReading(healthy.voltage_v, healthy.temperature_k, healthy.valid)
             return self._stuck
-        if kind == "nan":
+        if kind in ("nan", "invalid"):
             return FaultReading(math.nan, math.nan, False)
         if kind == "open":
             v = self.cfg["fault.open_voltage_v"]
@@ -105,6 +120,6 @@ class SensorFaults:
         elif kind == "noise_burst":
             v = healthy.voltage_v + float(self._rng.normal(0.0, self.cfg["fault.noise_rms_v"]))
         else:  # drift
-            v = healthy.voltage_v + self.cfg["fault.drift_v_per_s"] * (t_s - self.start_s)
+            v = healthy.voltage_v + self.cfg["fault.drift_v_per_s"] * (t_s - (self._began_s or self.start_s))
         r = sensor.convert(v)
         return FaultReading(r.voltage_v, r.temperature_k, r.valid)

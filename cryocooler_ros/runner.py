@@ -191,13 +191,25 @@ def _overrides(scenario: Scenario, out_dir: Path, lockstep: bool) -> Path:
     elif script:
         path = out_dir / "params" / "tc_script.yaml"
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(yaml.safe_dump({"name": scenario.name, "steps": script}, sort_keys=False))
+        path.write_text(_ros_yaml({"name": scenario.name, "steps": script}))
         gateway["script.file"] = str(path)
     data = {"plant_simulator": plant, "controller": controller, "load_injector": load, "tctm_gateway": gateway}
     path = out_dir / "params" / "scenario_overrides.yaml"
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(yaml.safe_dump({k: {"ros__parameters": v} for k, v in data.items()}, sort_keys=False))
+    path.write_text(_ros_yaml({k: {"ros__parameters": v} for k, v in data.items()}))
     return path
+
+
+class _QuotedDumper(yaml.SafeDumper):
+    """Quotes every string: the ROS params parser reads a bare ``nan``, ``true`` or ``1e3`` as a number or bool."""
+
+
+_QuotedDumper.add_representer(str, lambda d, v: d.represent_scalar("tag:yaml.org,2002:str", v, style="'"))
+
+
+def _ros_yaml(data: Any) -> str:
+    """YAML for a ROS params file, strings always quoted."""
+    return yaml.dump(data, Dumper=_QuotedDumper, sort_keys=False)
 
 
 def run_scenario(scenario: Scenario, out_dir: Path, *, realtime: bool = False, rate: float = 0.0,

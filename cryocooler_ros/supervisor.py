@@ -50,8 +50,8 @@ def format_value(value: Any) -> str:
         return "true" if value else "false"
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(format_value(v) for v in value) + "]"
-    if isinstance(value, str):
-        return value if value else "''"
+    if isinstance(value, str):  # always quoted: a bare nan/true/1e3 would be read as a number or bool
+        return "'" + value.replace("'", "''") + "'"
     return repr(value)
 
 

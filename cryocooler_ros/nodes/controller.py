@@ -40,9 +40,11 @@ COMMAND_SPECS = (
 class ControllerNode(Node):
     """Thin adapter: the core :class:`CryoController` does every computation."""
 
+    SPECS = (*CONTROLLER_PARAMS, *COMMAND_SPECS, LOCKSTEP_SPEC)
+
     def __init__(self) -> None:
         super().__init__(NAME)
-        self.params = SpecParameters(self, (*CONTROLLER_PARAMS, *COMMAND_SPECS, LOCKSTEP_SPEC),
+        self.params = SpecParameters(self, self.SPECS,
                                      cross_check=self._cross_check, on_change=self._on_change)
         core_params = {s.name: self.params[s.name] for s in CONTROLLER_PARAMS}
         self.core = CryoController(ControllerConfig.from_params(core_params))

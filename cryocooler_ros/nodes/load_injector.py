@@ -48,9 +48,11 @@ COMMAND_SPECS = (
 class LoadInjectorNode(Node):
     """Thin adapter around :class:`~cryocooler_ros.load.injector.LoadInjectorCore`."""
 
+    SPECS = (*LOAD_PARAMS, *COMMAND_SPECS, LOCKSTEP_SPEC)
+
     def __init__(self) -> None:
         super().__init__(NAME)
-        self.params = SpecParameters(self, (*LOAD_PARAMS, *COMMAND_SPECS, LOCKSTEP_SPEC),
+        self.params = SpecParameters(self, self.SPECS,
                                      cross_check=self._cross_check, on_change=self._on_change)
         core_params = {s.name: self.params[s.name] for s in LOAD_PARAMS}
         profiles = load_profile_dir(resolve_profile_dir(core_params["profiles.directory"]))

@@ -54,9 +54,11 @@ SIM_SPECS = (
 class PlantSimulatorNode(Node):
     """Thin adapter around :class:`~cryocooler_ros.model.plant.Plant` and the diode sensor."""
 
+    SPECS = (*PLANT_PARAMS, *SIM_SPECS, *SENSOR_FAULT_SPECS, LOCKSTEP_SPEC)
+
     def __init__(self) -> None:
         super().__init__(NAME)
-        self.params = SpecParameters(self, (*PLANT_PARAMS, *SIM_SPECS, *SENSOR_FAULT_SPECS, LOCKSTEP_SPEC),
+        self.params = SpecParameters(self, self.SPECS,
                                      on_change=self._on_change)
         plant_params = PlantParams.from_dict({s.name: self.params[s.name] for s in PLANT_PARAMS})
         t0 = self.params["sim.initial_cold_tip_k"] or None
@@ -87,8 +89,9 @@ class PlantSimulatorNode(Node):
         self.state_pub = pub(DiagnosticStatus, TOPICS["plant_state"])
         sub(Float64, TOPICS["current_cmd"], self.current_callback)
         sub(Float64, TOPICS["load"], self.load_callback)
+        self._t0_ns = 0
         if not lockstep:
-            self._wall_last_ns = self.get_clock().now().nanoseconds
+            self._wall_last_ns = self._t0_ns = self.get_clock().now().nanoseconds
             self.create_timer(self.params["sim.sensor_period_s"], self._realtime_sample)
             self.create_timer(self.params["sim.state_period_s"], self.publish_state)
         self.get_logger().info(f"plant up: T_E={self.plant.state[0]:.2f} K, lockstep={lockstep}")
@@ -145,7 +148,7 @@ class PlantSimulatorNode(Node):
 
     # -- outputs --------------------------------------------------------------------------------------------
     def publish_sample(self) -> None:
-        t_s = self.t_ns / NS_PER_S
+        t_s = (self.t_ns - self._t0_ns) / NS_PER_S  # time since start: fault.start_s is relative to it
         true_k = self.plant.telemetry()["sensor_mount_k"]
         reading = self.faults.apply(t_s, true_k, self.sensor)
         self.last_reading = reading

@@ -83,11 +83,13 @@ NODE_SPECS = (
 class TcTmGatewayNode(Node):
     """Thin adapter around :class:`~cryocooler_ros.tctm.gateway_core.GatewayCore`."""
 
+    SPECS = (*GATEWAY_PARAMS, *NODE_SPECS, LOCKSTEP_SPEC)
+
     def __init__(self) -> None:
         super().__init__(NAME)
         self.dictionary = load_dictionary()
         valued = [n for n, tc in self.dictionary.telecommands.items() if tc.kind != "none"]
-        self.params = SpecParameters(self, (*GATEWAY_PARAMS, *NODE_SPECS, LOCKSTEP_SPEC),
+        self.params = SpecParameters(self, self.SPECS,
                                      delegate=self._tc_parameter, delegated=valued)
         core_params = {s.name: self.params[s.name] for s in GATEWAY_PARAMS}
         self.core = GatewayCore(core_params, self.dictionary)
@@ -98,6 +100,8 @@ class TcTmGatewayNode(Node):
         self._buffer: list[tuple[float, int, dict[str, Any]]] = []
         self._seen: dict[str, float] = {}
         self._sent: dict[str, dict[str, Any]] = {"controller": {}, "load_injector": {}}
+        self._sent_at_s: dict[str, float] = {}
+        self._states: dict[str, tuple[float, dict[str, Any]]] = {}  # latest full state per component
         self._failure: dict[str, str] = {}
         self.lock.subscription(Temperature, TOPICS["temperature"], self.temperature_callback)
         self.lock.subscription(DiagnosticStatus, TOPICS["controller_state"], self.controller_callback)
@@ -179,6 +183,7 @@ class TcTmGatewayNode(Node):
                 self.get_logger().warning(f"{node} not reachable; will retry: {changed}", throttle_duration_sec=5)
                 continue
             self._sent[node].update(changed)
+            self._sent_at_s[node] = self.lock.time_s()
             req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg()
                                                     for k, v in changed.items()])
             self.lock.hold()
@@ -205,14 +210,19 @@ class TcTmGatewayNode(Node):
         self.lock.release()
 
     # -- telemetry in ----------------------------------------------------------------------------------------
-    def _sample(self, t_s: float, order: int, values: dict[str, Any], source: str) -> None:
+    def _sample(self, t_s: float, order: int, values: dict[str, Any], source: str,
+                state: dict[str, Any] | None = None) -> None:
+        """Queue (lock-step: fed in time order at the next housekeeping) or feed one sample of ``source``."""
         self._seen[source] = t_s
         if self.lock.lockstep:
-            self._buffer.append((t_s, order, values))
+            self._buffer.append((t_s, order, values, source, state))
         else:
-            self._feed(t_s, values)
+            self._feed(t_s, values, source, state)
 
-    def _feed(self, t_s: float, values: dict[str, Any]) -> None:
+    def _feed(self, t_s: float, values: dict[str, Any], source: str = "", state: dict[str, Any] | None = None
+              ) -> None:
+        if state is not None:
+            self._states[source] = (t_s, state)
         try:
             self.core.on_sample(t_s, values)
         except ConfigError as exc:  # a programming error in the mapping; report, never crash
@@ -227,12 +237,12 @@ class TcTmGatewayNode(Node):
         s = parse_state(msg)
         values = {"filtered_setpoint_k": s.get("filtered_setpoint_k"), "current_a": s.get("current_a"),
                   "saturated": s.get("saturated")}
-        self._sample(float(s.get("time_s", self.lock.time_s())), 1, values, "controller")
+        self._sample(float(s.get("time_s", self.lock.time_s())), 1, values, "controller", s)
 
     def plant_callback(self, msg: DiagnosticStatus) -> None:
         s = parse_state(msg)
         self._sample(float(s.get("time_s", self.lock.time_s())), 2,
-                     {"power_w": s.get("input_power_w"), "stroke_m": s.get("stroke_m")}, "plant_simulator")
+                     {"power_w": s.get("input_power_w"), "stroke_m": s.get("stroke_m")}, "plant_simulator", s)
 
     def load_callback(self, msg: DiagnosticStatus) -> None:
         s = parse_state(msg)
@@ -243,16 +253,40 @@ class TcTmGatewayNode(Node):
         self._buffer.sort(key=lambda item: (item[0], item[1]))
         due = [b for b in self._buffer if b[0] <= t_s + 1e-9]
         self._buffer = [b for b in self._buffer if b[0] > t_s + 1e-9]
-        for t, _, values in due:
-            self._feed(t, values)
+        for t, _, values, source, state in due:
+            self._feed(t, values, source, state)
+
+    def _check_controller_applied(self) -> None:
+        """Re-send what the controller reports differently from what was forwarded (e.g. after a restart).
+
+        Only a state computed after the last forward counts, so a forward still on its way is not repeated.
+        """
+        if "controller" not in self._states:
+            return
+        t, state = self._states["controller"]
+        if t < self._sent_at_s.get("controller", math.inf):
+            return
+        sent = self._sent["controller"]
+        reported = {"command.mode": state.get("mode"), "structure": state.get("structure"),
+                    "gains.kp": state.get("kp"), "gains.ki": state.get("ki"),
+                    "setpoint_filter.a": state.get("filter_a"), "command.setpoint_k": state.get("setpoint_k")}
+        stale = [k for k, v in reported.items() if k in sent and not _same(sent[k], v)]
+        for k in stale:
+            sent.pop(k)
+        if stale:
+            self.get_logger().warning(f"controller reports {', '.join(stale)} unlike commanded; re-sending")
 
     def housekeeping_callback(self, t_s: float) -> None:
         self._drain(t_s)
+        self._check_controller_applied()
         packet = self.core.housekeeping(t_s)
         if self.script is not None and not self.script.done:
             self._run_script(t_s, packet)
         packet = dict(packet)
         packet["components"] = self._components(t_s)
+        plant = self._states.get("plant_simulator", (0.0, {}))[1]
+        for key in ("rejected_current_inputs", "rejected_load_inputs"):  # hostile inputs the plant refused
+            packet[f"plant_{key}"] = int(plant.get(key, 0) or 0)
         level = _HEALTH.get(packet["health"], DiagnosticStatus.WARN)
         status = state_message("cryocooler/housekeeping", {k: ("" if v is None else v) for k, v in packet.items()},
                                level, f"mode {packet['mode']}")
@@ -323,6 +357,13 @@ def _python_value(value: Any) -> Any:
     except Exception:  # an unknown type code: let the dispatcher reject it as a wrong type
         return f"<parameter type {value.type}>"
     return list(out) if not isinstance(out, (str, bytes)) and hasattr(out, "__len__") else out
+
+
+def _same(sent: Any, reported: Any) -> bool:
+    """A forwarded value and the value the controller reports, equal (floats to 1e-9)."""
+    if isinstance(sent, float) and isinstance(reported, float):
+        return math.isclose(sent, reported, rel_tol=1e-9, abs_tol=1e-12)
+    return sent == reported
 
 
 def main(args: list[str] | None = None) -> int:

@@ -309,6 +309,7 @@ class ClockMaster:
         self.lost: set[str] = set()
         self._joining: set[str] = set()
         self._watchdog = None
+        self._watchdog_key: tuple[int, int] | None = None
         self._advance = advance
         self._own_wake = own_wake
         self.end_ns = end_ns
@@ -460,31 +461,32 @@ class ClockMaster:
         self._arm_watchdog()
 
     def _arm_watchdog(self) -> None:
-        """A participant that does not acknowledge within ``ack_timeout_s`` (wall) is declared lost."""
+        """A participant that does not acknowledge within ``ack_timeout_s`` (wall) is declared lost.
+
+        One timer, re-armed per phase (creating a timer per phase leaked memory over long runs).
+        """
         if self.ack_timeout_s <= 0:
             return
-        if self._watchdog is not None:
-            self._watchdog.cancel()
-            self.node.destroy_timer(self._watchdog)
-        key = (self._t_ns, self._cur_phase)
+        self._watchdog_key = (self._t_ns, self._cur_phase)
+        if self._watchdog is None:
+            self._watchdog = self.node.create_timer(self.ack_timeout_s, self._watchdog_fired, clock=self._wall)
+        else:
+            self._watchdog.reset()
 
-        def fire() -> None:
-            if self._watchdog is not None:
-                self._watchdog.cancel()
-            if (self._t_ns, self._cur_phase) != key or not self._awaiting:
-                return
-            for name in sorted(self._awaiting):
-                self.lost.add(name)
-                self._phase.pop(name, None)
-                self._next.pop(name, None)
-                self._peer_counts.pop(name, None)
-                self.node.get_logger().error(
-                    f"lock-step: {name} did not acknowledge t={self._t_ns / NS_PER_S:g} s within "
-                    f"{self.ack_timeout_s:g} s; continuing without it")
-            self._awaiting.clear()
-            self._try_advance()
-
-        self._watchdog = self.node.create_timer(self.ack_timeout_s, fire, clock=self._wall)
+    def _watchdog_fired(self) -> None:
+        self._watchdog.cancel()
+        if (self._t_ns, self._cur_phase) != self._watchdog_key or not self._awaiting:
+            return
+        for name in sorted(self._awaiting):
+            self.lost.add(name)
+            self._phase.pop(name, None)
+            self._next.pop(name, None)
+            self._peer_counts.pop(name, None)
+            self.node.get_logger().error(
+                f"lock-step: {name} did not acknowledge t={self._t_ns / NS_PER_S:g} s within "
+                f"{self.ack_timeout_s:g} s; continuing without it")
+        self._awaiting.clear()
+        self._try_advance()
 
     def _try_advance(self) -> None:
         if self._awaiting or not self._inputs_complete() or self.ended:
@@ -513,19 +515,23 @@ class ClockMaster:
                 return
 
     def _pace(self, t_next: int, delay_s: float) -> None:
-        def fire() -> None:
-            if self._timer is not None:
-                self._timer.cancel()
-                self.node.destroy_timer(self._timer)
-                self._timer = None
-            self._advance(t_next)
-            self._t_ns = t_next
-            if self._due(t_next):
-                self._begin_time(t_next)
-            else:
-                self._schedule_next_time()
+        """Wait (wall clock) before advancing to ``t_next``, for a real-time factor ``rate``."""
+        self._pace_target = t_next
+        if self._timer is None:
+            self._timer = self.node.create_timer(max(delay_s, 1e-4), self._pace_fired, clock=self._wall)
+        else:
+            self._timer.timer_period_ns = int(max(delay_s, 1e-4) * NS_PER_S)
+            self._timer.reset()
 
-        self._timer = self.node.create_timer(max(delay_s, 1e-4), fire, clock=self._wall)
+    def _pace_fired(self) -> None:
+        self._timer.cancel()
+        t_next = self._pace_target
+        self._advance(t_next)
+        self._t_ns = t_next
+        if self._due(t_next):
+            self._begin_time(t_next)
+        else:
+            self._schedule_next_time()
 
     def _finish(self) -> None:
         if not self.ended:

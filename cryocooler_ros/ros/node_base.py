@@ -23,7 +23,7 @@ from rclpy.parameter import Parameter
 from ..errors import ConfigError, RangeError
 from ..paramspec import ParamSpec, check_value
 
-__all__ = ["SpecParameters", "run_node"]
+__all__ = ["SpecParameters", "check_params_files", "run_node"]
 
 _ROS_TYPES = {
     "float": Parameter.Type.DOUBLE,
@@ -169,12 +169,56 @@ class SpecParameters:
             self._on_change(changed)
 
 
+def check_params_files(argv: list[str], node_name: str, specs: Iterable[ParamSpec]) -> None:
+    """Validate every ``--params-file`` of a command line against the node's specs (ConfigError/RangeError).
+
+    rcl merges several params files itself and, for a wrong-typed key in a later file, may keep the earlier
+    value without a word; checking each file here first makes every bad value a refusal naming file and key.
+    """
+    from ..config import read_yaml
+    from ..paramspec import flatten
+
+    by_name = {s.name: s for s in specs}
+    files = [argv[i + 1] for i, a in enumerate(argv[:-1]) if a == "--params-file"]
+    for path in files:
+        data = read_yaml(path)
+        if not isinstance(data, dict):
+            raise ConfigError(f"{path}: expected a mapping of node names, got {type(data).__name__}")
+        for key in (node_name, "/" + node_name, "/**"):
+            section = data.get(key)
+            if not isinstance(section, dict):
+                continue
+            params = section.get("ros__parameters", {})
+            if not isinstance(params, dict):
+                raise ConfigError(f"{path}: '{key}.ros__parameters' must be a mapping")
+            for pname, value in flatten(params).items():
+                if pname in _BUILTIN:
+                    continue
+                spec = by_name.get(pname)
+                if spec is None:
+                    if key == "/**":
+                        continue  # wildcard sections may hold other nodes' parameters
+                    raise ConfigError(f"{path}: unknown parameter {pname}; known: {', '.join(sorted(by_name))}")
+                try:
+                    check_value(spec, value)
+                except (ConfigError, RangeError) as exc:
+                    raise type(exc)(f"{path}: {exc}") from None
+
+
 def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> int:
     """Create the node from ``factory`` and spin it until SIGINT/SIGTERM; return the process exit status.
 
     A configuration error (bad params file, unknown or out-of-range parameter) is printed as one line naming
-    the key and gives exit status 2, never a traceback.
+    the key and gives exit status 2, never a traceback. ``factory.SPECS``, if present, are checked against each
+    ``--params-file`` before rclpy starts.
     """
+    specs = getattr(factory, "SPECS", None)
+    if specs is not None:
+        try:
+            check_params_files(list(sys.argv[1:] if args is None else args), name, specs)
+        except (ConfigError, RangeError) as exc:
+            print(f"{name}: refusing to start: {exc}", file=sys.stderr)
+            return 2
     try:
         rclpy.init(args=args)
     except Exception as exc:  # rcl refuses a malformed --params-file or --ros-args here

@@ -10,9 +10,9 @@ controller:
     setpoint_filter:
       a: 0.98                     # eq 13, per sample
     drive:
-      gain_a_per_unit: 0.01       # A per drive unit: the PI output is in units of 10 mA of coil-current amplitude
+      gain_a_per_unit: 0.055      # A per drive unit (55 mA of coil-current amplitude); docs/controller.md
       current_min_a: 0.0          # A
-      current_max_a: 2.2          # A, drive limit (holding 136 K needs about 1.9 A)
+      current_max_a: 2.2          # A, drive limit (holding 141 K needs about 1.78 A)
     antiwindup:
       strategy: back_calculation  # none | back_calculation | conditional
       tracking_time_s: 10.0       # s, back-calculation tracking time constant

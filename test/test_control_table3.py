@@ -53,15 +53,16 @@ def test_disturbance_peak_falls_as_kp_rises_and_2dof_in_between(rows):
     assert p15 < p10 < p75
 
 
-@pytest.mark.xfail(strict=True, reason="issue 4 target missed on the two-node plant: the 0.5 W pulse enters the "
-                   "detector-mount node (1/G_m = 10 K/W) and the 1-DOF peaks are 2.8 / 2.3 K against 1.0 / 0.5 K; "
-                   "see docs/controller.md")
 def test_1dof_disturbance_peaks_within_0p2_k_of_the_paper(rows):
     assert value(rows, "1dof_kp7.5", "disturbance", "peak_k") == pytest.approx(1.0, abs=0.2)
     assert value(rows, "1dof_kp15", "disturbance", "peak_k") == pytest.approx(0.5, abs=0.2)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 4 target missed on the two-node plant: Kp 7.5 overshoots 2.2 K "
-                   "(and Kp 15 only 0.5 K) with the assumed mount link; see docs/controller.md")
 def test_1dof_kp7_5_overshoots_little(rows):
     assert value(rows, "1dof_kp7.5", "setpoint", "overshoot_k") < 0.3
+
+
+@pytest.mark.xfail(strict=True, reason="issue 4 target missed: on the jointly calibrated plant the 1-DOF Kp 15 "
+                   "set-point response does not overshoot (paper 3.4 K); see docs/controller.md")
+def test_1dof_kp15_overshoots_clearly(rows):
+    assert value(rows, "1dof_kp15", "setpoint", "overshoot_k") == pytest.approx(3.4, abs=1.0)

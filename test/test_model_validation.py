@@ -20,11 +20,15 @@ TABLE1_TOL_K = 0.35
 TABLE2_TOL_K = 0.1
 COOLDOWN_REL_TOL = 0.10
 #: Table 1 rows the calibrated model misses (documented in docs/plant_model.md); strict, so a fix shows up.
-_SHAPE = ("NTU regenerator + gas-spring load line still too shallow between 1.48 and 1.55 A and too steep between "
-          "1.55 and 1.69 A (residuals +0.61 / -0.65 K); see docs/plant_model.md")
-TABLE1_KNOWN_MISSES = {1.55: _SHAPE, 1.69: _SHAPE}
-#: Regression bound on the documented misses (K): the shipped calibration's worst row is 0.65 K.
-TABLE1_MISS_BOUND_K = 0.8
+_SHAPE = ("with the input-power bound (<= 15 W at the Table 1 points) and the fold constraint both active, the "
+          "NTU + gas-spring load line is too shallow between 1.48 and 1.55 A and too steep between 1.55 and 1.69 A "
+          "(residuals -0.40 / +0.88 / -0.53 K); see docs/plant_model.md")
+TABLE1_KNOWN_MISSES = {1.48: _SHAPE, 1.55: _SHAPE, 1.69: _SHAPE}
+#: Regression bound on the documented misses (K): the shipped calibration's worst row is 0.87 K.
+TABLE1_MISS_BOUND_K = 0.95
+#: Plausibility bound on the electrical input at the Table 1 points (W), the calibration's constraint
+#: (scripts/calibrate_plant.py MAX_INPUT_POWER_W) plus the penalty's slack.
+MAX_INPUT_POWER_W = 15.05
 
 
 @functools.cache
@@ -59,6 +63,13 @@ def test_cooldown_within_ten_percent_of_twenty_minutes():
     cd = validation.cooldown(PARAMS)
     assert cd["input_power_w"] == pytest.approx(7.27, rel=1e-6)
     assert abs(cd["model_min"] - 20.0) <= COOLDOWN_REL_TOL * 20.0
+
+
+def test_input_power_at_table1_points_is_plausible():
+    from cryocooler_ros.model.steady_state import steady_operating_point
+
+    powers = [steady_operating_point(PARAMS, row[0]).input_power_w for row in validation.TABLE1]
+    assert all(7.27 < w <= MAX_INPUT_POWER_W for w in powers)
 
 
 def test_current_steps_go_the_right_way():

@@ -7,8 +7,8 @@ and the coil current through eq 1 (:mod:`.motor`) and the cycle (:mod:`.cycle`, 
 
 - Per-cycle model: one explicit update per drive cycle (``dt = 1/f``), as the paper's S-function, recording stroke,
   pressure swing, swept volume, cycle work, rejected heat, tip temperatures and input power for every cycle.
-- Fast path: classical RK4 on the same right-hand side with sub-steps of at most ``simulation.max_step_s`` and half
-  the fastest slow time constant (:func:`max_substep_s`); exact
+- Fast path: classical RK4 on the same right-hand side with sub-steps of at most ``simulation.max_step_s`` and
+  a quarter of the fastest slow time constant (:func:`max_substep_s`); exact
   for any ``dt_s`` from 1 ms to minutes (the step only splits, never grows). Checked against the per-cycle model in
   the tests.
 """
@@ -29,7 +29,7 @@ __all__ = ["CycleHistory", "OperatingPoint", "Plant", "check_inputs", "cooldown_
 
 _MIN_K = 1.0
 #: Largest fast-path sub-step as a fraction of the fastest slow-state time constant (see :func:`max_substep_s`).
-_STEP_PER_TAU = 0.5
+_STEP_PER_TAU = 0.25
 
 
 @dataclass(frozen=True)
@@ -286,11 +286,11 @@ class Plant:
 
 
 def max_substep_s(p: PlantParams) -> float:
-    """The fast path's sub-step (s): ``simulation.max_step_s``, and at most half the fastest linear time constant.
+    """The fast path's sub-step (s): ``simulation.max_step_s``, at most a quarter of the fastest linear time constant.
 
     The fastest slow-state time constants are the sensor's ``tau_m``, the hot tip's ``C_H / G_rej`` and, with the
     two-node cold finger, the tip's and the mount's ``C / G_m``; the tip's own balance is slower (``C_E`` over the
-    leak plus the lift's temperature derivative). Half of the fastest keeps classical RK4 well inside its
+    leak plus the lift's temperature derivative). A quarter of the fastest keeps classical RK4 well inside its
     stability limit (``h / tau < 2.78``) and accurate, for any caller ``dt_s``.
     """
     taus = [p.hot_tip__heat_capacity_j_per_k / p.hot_tip__rejection_conductance_w_per_k]

@@ -324,7 +324,7 @@ def _pv_loop_plot(scenario: Scenario, channels: dict[str, Any], out_dir: Path) -
     if not ok.any():
         return None
     flat = PlantParams.load().to_dict()
-    flat.update(dict(scenario.plant.parameters))
+    flat.update({k: v for k, v in scenario.plant.parameters.items() if k in flat})  # the model's own keys only
     plant = Plant(PlantParams.from_dict(flat), initial_cold_tip_k=float(temp[ok][-1]))
     plant.advance(1.0 / plant.params.drive__frequency_hz, float(cur[ok][-1]), 0.0)
     volume, pressure = plant.pv_loop()

@@ -1,7 +1,7 @@
 """``kill -9`` of each node in turn during IMAGING, in real time, then a restart (issue 8).
 
 The four nodes run under :class:`cryocooler_ros.supervisor.Supervisor` with their shipped params files and ``-p``
-overrides (real time, start at the operating point: plant at 145 K, controller and gateway in open loop at 1.69 A,
+overrides (real time, start at the operating point: plant at 145 K, controller and gateway in open loop at the equilibrium current for 145 K,
 then the ``mode IMAGING`` TC). Each test kills one node with SIGKILL, checks that the survivors keep running and
 report the loss, restarts it and checks that it rejoins and the loop recovers. The tests run in file order and
 share the graph.
@@ -18,6 +18,8 @@ import pytest
 
 from cryocooler_ros.config import config_path, load_node_params
 from cryocooler_ros.control.params import CONTROLLER_PARAMS
+from cryocooler_ros.model.params import PlantParams
+from cryocooler_ros.model.steady_state import current_for_cold_tip
 from cryocooler_ros.nodes.common import parse_state
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -27,12 +29,14 @@ I_MIN, I_MAX = CTRL["drive.current_min_a"], CTRL["drive.current_max_a"]
 SETPOINT_K = 145.0
 COMPONENT_STALE_S = 2.0
 REDUCED_A = 1.0
+# Start at the plant's own equilibrium for the set-point, so closed loop takes over without a transient.
+HOLD_A = round(current_for_cold_tip(PlantParams.load(), SETPOINT_K), 4)
 OVERRIDES: dict[str, dict[str, Any]] = {
     "plant_simulator": {"sim.initial_cold_tip_k": SETPOINT_K},
-    "controller": {"startup.mode": "open_loop", "startup.current_a": 1.69, "startup.setpoint_k": SETPOINT_K,
+    "controller": {"startup.mode": "open_loop", "startup.current_a": HOLD_A, "startup.setpoint_k": SETPOINT_K,
                    "stale.action": "reduce", "stale.reduced_current_a": REDUCED_A},
     "load_injector": {},
-    "tctm_gateway": {"initial_mode": "OPEN_LOOP", "open_loop_current_a": 1.69, "setpoint_k": SETPOINT_K,
+    "tctm_gateway": {"initial_mode": "OPEN_LOOP", "open_loop_current_a": HOLD_A, "setpoint_k": SETPOINT_K,
                      "components.stale_s": COMPONENT_STALE_S},
 }
 FILES = {"plant_simulator": "plant.yaml", "controller": "controller.yaml", "load_injector": "load_injector.yaml",

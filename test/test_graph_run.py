@@ -65,3 +65,18 @@ def test_recording_has_every_topic_without_gaps(two_runs):
     ch = read_csv_channels(a / "housekeeping.csv")
     seq = ch["sequence"]
     assert list(seq) == list(range(int(seq[0]), int(seq[0]) + len(seq))), "housekeeping sequence has a gap"
+
+
+def test_plant_sees_the_load_profile_sample_by_sample_in_simulated_time(two_runs):
+    """The 220.5 mW pulse of smoke_short starts at 560 s: every plant state (1 s grid) carries exactly the profile's
+    load, the edge on the first sample at or after 560 s."""
+    from cryocooler_ros.nodes.common import parse_state
+    from cryocooler_ros.recording import read_mcap
+
+    a, _, _ = two_runs
+    states = [parse_state(m) for _, m in read_mcap(a / "recording.mcap", ["/cryocooler/plant/state"])[
+        "/cryocooler/plant/state"]]
+    assert len(states) >= 600
+    for s in states:
+        expected = 0.2205 if 560.0 <= s["time_s"] < 605.0 else 0.0
+        assert s["load_w"] == pytest.approx(expected, abs=1e-12), s["time_s"]

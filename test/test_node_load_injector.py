@@ -141,3 +141,32 @@ def test_bad_requests_are_refused_and_change_nothing(injector):
     assert resp.success, resp.message
     assert client.spin_until(lambda: loads[-1].data == pytest.approx(BASE_W + 0.4, abs=1e-12), WAIT_S)
     assert client.spin_until(lambda: loads[-1].data == pytest.approx(BASE_W, abs=1e-12), WAIT_S)  # pulse over
+
+
+def _command(client, service: str, args: dict):
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in args.items()])
+    return client.call(SetParameters, f"/load_injector/{service}", req, WAIT_S).results[0]
+
+
+def test_typed_start_profile_and_pulse_services(injector):
+    client, loads, states, _ = injector
+    res = _command(client, "start_profile", {"name": "ramp"})
+    assert res.successful, res.reason
+    assert client.spin_until(lambda: bool(states) and parse_state(states[-1])["active_profile"] == "ramp", WAIT_S)
+    for service, args, word in (("start_profile", {"name": "no_such_profile"}, "no_such_profile"),
+                                ("start_profile", {"profile": "ramp"}, "name"),
+                                ("pulse", {"amplitude_w": math.nan, "width_s": 1.0}, "amplitude_w"),
+                                ("pulse", {"amplitude_w": 5.0, "width_s": 1.0}, "max_load_w"),
+                                ("pulse", {"amplitude_w": 0.1}, "width_s")):
+        res = _command(client, service, args)
+        assert not res.successful and word in res.reason, (service, args, res.reason)
+    m = len(states)
+    client.spin_for(0.5)
+    assert all(parse_state(s)["active_profile"] == "ramp" for s in states[m:])
+    res = _command(client, "pulse", {"amplitude_w": 0.4, "width_s": 0.5})
+    assert res.successful, res.reason
+    assert client.spin_until(lambda: parse_state(states[-1])["active_profile"] == "triggered_pulse", WAIT_S)
+    assert client.spin_until(lambda: any(abs(x.data - (BASE_W + 0.4)) < 1e-12 for x in loads[-5:]), WAIT_S)

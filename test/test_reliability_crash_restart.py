@@ -1,10 +1,10 @@
 """``kill -9`` of each node in turn during IMAGING, in real time, then a restart (issue 8).
 
 The four nodes run under :class:`cryocooler_ros.supervisor.Supervisor` with their shipped params files and ``-p``
-overrides (real time, start at the operating point: plant at 145 K, controller and gateway in open loop at the equilibrium current for 145 K,
-then the ``mode IMAGING`` TC). Each test kills one node with SIGKILL, checks that the survivors keep running and
-report the loss, restarts it and checks that it rejoins and the loop recovers. The tests run in file order and
-share the graph.
+overrides (real time, start at the operating point: plant at 145 K, controller and gateway in open loop at the
+plant's equilibrium current for 145 K, then the ``mode IMAGING`` TC). Each test kills one node with SIGKILL, checks
+that the survivors keep running and report the loss, restarts it and checks that it rejoins and the loop recovers.
+The tests run in file order and share the graph.
 """
 
 from __future__ import annotations

@@ -7,8 +7,13 @@ exactly on their time) and every ``publish.state_period_s``.
 Commands (refused with a reason, nothing changed, when the core rejects them):
 
 * parameter ``command.profile``: set to a profile name to start it ('' stops, back to the base load);
+* service ``~/start_profile`` (``rcl_interfaces/srv/SetParameters`` used as a typed command): argument ``name``
+  (string), e.g. ``{parameters: [{name: name, value: {type: 4, string_value: table2_pulse_330mw}}]}``;
+* service ``~/pulse`` (same type): arguments ``amplitude_w`` and ``width_s`` (doubles): one pulse now;
 * service ``~/trigger_pulse`` (``std_srvs/Trigger``): one pulse of ``pulse.amplitude_w`` for ``pulse.width_s``;
 * service ``~/stop`` (``std_srvs/Trigger``): back to the base load.
+
+The typed services answer with one ``SetParametersResult`` (``successful``, ``reason``).
 """
 
 from __future__ import annotations
@@ -18,7 +23,10 @@ import sys
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
+from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
@@ -65,6 +73,8 @@ class LoadInjectorNode(Node):
             self.core.start_profile(self.params["command.profile"], t0)
         self._events = sorted(zip((to_ns(t) for t in self.params["schedule.times_s"]),
                                   self.params["schedule.profiles"], strict=True))
+        self.create_service(SetParameters, "~/start_profile", self.start_profile_callback)
+        self.create_service(SetParameters, "~/pulse", self.pulse_callback)
         self.create_service(Trigger, "~/trigger_pulse", self.trigger_pulse_callback)
         self.create_service(Trigger, "~/stop", self.stop_callback)
         if self.lock.lockstep:
@@ -113,6 +123,44 @@ class LoadInjectorNode(Node):
             else:
                 self.core.stop(t)
             self._changed()
+
+    @staticmethod
+    def _arguments(request: SetParameters.Request, names: set[str]) -> dict[str, Any]:
+        args = {p.name: parameter_value_to_python(p.value) for p in request.parameters}
+        unknown, missing = sorted(set(args) - names), sorted(names - set(args))
+        if unknown or missing:
+            raise ConfigError(f"arguments: expected {', '.join(sorted(names))}"
+                              + (f"; unknown {', '.join(unknown)}" if unknown else "")
+                              + (f"; missing {', '.join(missing)}" if missing else ""))
+        return args
+
+    def _answer(self, response: SetParameters.Response, action) -> SetParameters.Response:
+        try:
+            text = action()
+        except (RangeError, ConfigError, TypeError) as exc:
+            response.results = [SetParametersResult(successful=False, reason=str(exc))]
+            return response
+        self._changed()
+        response.results = [SetParametersResult(successful=True, reason=text)]
+        return response
+
+    def start_profile_callback(self, request: SetParameters.Request,
+                               response: SetParameters.Response) -> SetParameters.Response:
+        def action() -> str:
+            name = self._arguments(request, {"name"})["name"]
+            if not isinstance(name, str):
+                raise ConfigError(f"name: expected a profile name, got {name!r}")
+            self.core.start_profile(name, self.lock.time_s())
+            return f"profile {name} started"
+        return self._answer(response, action)
+
+    def pulse_callback(self, request: SetParameters.Request,
+                       response: SetParameters.Response) -> SetParameters.Response:
+        def action() -> str:
+            args = self._arguments(request, {"amplitude_w", "width_s"})
+            self.core.trigger_pulse(args["amplitude_w"], args["width_s"], self.lock.time_s())
+            return f"pulse {args['amplitude_w']:g} W for {args['width_s']:g} s started"
+        return self._answer(response, action)
 
     def trigger_pulse_callback(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         amp, width = self.params["pulse.amplitude_w"], self.params["pulse.width_s"]

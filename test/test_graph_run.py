@@ -69,7 +69,8 @@ def test_recording_has_every_topic_without_gaps(two_runs):
 
 def test_plant_sees_the_load_profile_sample_by_sample_in_simulated_time(two_runs):
     """The 220.5 mW pulse of smoke_short starts at 560 s: every plant state (1 s grid) carries exactly the profile's
-    load, the edge on the first sample at or after 560 s."""
+    load. A state at t reports the input held over the step that ends at t (the plant advances to t, then the
+    injector acts at t), so the pulse shows from the 561 s state to the 605 s one: applied on [560, 605)."""
     from cryocooler_ros.nodes.common import parse_state
     from cryocooler_ros.recording import read_mcap
 
@@ -78,5 +79,5 @@ def test_plant_sees_the_load_profile_sample_by_sample_in_simulated_time(two_runs
         "/cryocooler/plant/state"]]
     assert len(states) >= 600
     for s in states:
-        expected = 0.2205 if 560.0 <= s["time_s"] < 605.0 else 0.0
+        expected = 0.2205 if 560.0 < s["time_s"] <= 605.0 else 0.0
         assert s["load_w"] == pytest.approx(expected, abs=1e-12), s["time_s"]

@@ -99,6 +99,13 @@ def _temperature(ax: Axes, x: np.ndarray, temp: np.ndarray, sp: np.ndarray | Non
     ax.legend(loc="best", fontsize=8)
 
 
+def _wrap(title: str, width: int = 80) -> str:
+    """Titles longer than a figure is wide go on two lines."""
+    import textwrap
+
+    return "\n".join(textwrap.wrap(title, width)) or title
+
+
 def plot_run(channels: Mapping[str, ArrayLike], out_dir: str | Path, title: str) -> list[Path]:
     """Write the run's PNG plots into ``out_dir``; returns their paths.
 
@@ -128,7 +135,7 @@ def plot_run(channels: Mapping[str, ArrayLike], out_dir: str | Path, title: str)
     _temperature(ax, x, temp, sp, fsp)
     _mark_modes(ax, x, modes)
     ax.set_xlabel(xlabel)
-    ax.set_title(f"{title}: cold-tip temperature")
+    ax.set_title(_wrap(f"{title}: cold-tip temperature"))
     paths.append(_save(fig, out / "temperature.png"))
 
     if sp is not None:
@@ -140,7 +147,7 @@ def plot_run(channels: Mapping[str, ArrayLike], out_dir: str | Path, title: str)
             active = [(0, m) for i, m in modes if i <= sl.start][-1:]  # the mode at the zoom's start
             _mark_modes(ax, x[sl], active + [(i - sl.start, m) for i, m in modes if i > sl.start])
             ax.set_xlabel(xlabel)
-            ax.set_title(f"{title}: cold-tip temperature near the set-point")
+            ax.set_title(_wrap(f"{title}: cold-tip temperature near the set-point"))
             paths.append(_save(fig, out / "temperature_zoom.png"))
 
     for values, name, label, color, fname in ((current, "Motor current command", "Current (A)", "current",
@@ -153,7 +160,7 @@ def plot_run(channels: Mapping[str, ArrayLike], out_dir: str | Path, title: str)
         _mark_modes(ax, x, modes)
         ax.set_xlabel(xlabel)
         ax.set_ylabel(label)
-        ax.set_title(f"{title}: {name.lower()}")
+        ax.set_title(_wrap(f"{title}: {name.lower()}"))
         paths.append(_save(fig, out / fname))
 
     panels = [p for p in ((current, "Current (A)", "current"), (load, "Load (W)", "load"),
@@ -167,7 +174,7 @@ def plot_run(channels: Mapping[str, ArrayLike], out_dir: str | Path, title: str)
         for i, _ in modes[1:]:
             ax.axvline(x[i], color=COLORS["mode"], linestyle=":", linewidth=1.0)
     axes[-1].set_xlabel(xlabel)
-    fig.suptitle(title)
+    fig.suptitle(_wrap(title))
     paths.append(_save(fig, out / "overview.png"))
     return paths
 

@@ -81,3 +81,18 @@ def test_plant_sees_the_load_profile_sample_by_sample_in_simulated_time(two_runs
     for s in states:
         expected = 0.2205 if 560.0 < s["time_s"] <= 605.0 else 0.0
         assert s["load_w"] == pytest.approx(expected, abs=1e-12), s["time_s"]
+
+
+def test_every_component_reported_alive_in_simulated_time(two_runs):
+    """The gateway's component health stays OK for all three peers once the graph runs (the load injector, which
+    publishes on change in lock-step, sends a heartbeat state)."""
+    from cryocooler_ros.nodes.common import parse_state
+    from cryocooler_ros.recording import read_mcap
+
+    a, _, _ = two_runs
+    hk = [parse_state(m) for _, m in read_mcap(a / "recording.mcap", ["/cryocooler/tm/housekeeping"])[
+        "/cryocooler/tm/housekeeping"]]
+    late = [h for h in hk if h["time_s"] >= 10.0]
+    assert len(late) > 500
+    bad = [(h["time_s"], h["components"]) for h in late if "STALE" in str(h["components"])]
+    assert not bad, bad[:3]

@@ -46,6 +46,9 @@ COMMAND_SPECS = (
     ParamSpec("command.profile", "str", "", "profile to run now ('' = base load only)"),
     ParamSpec("pulse.amplitude_w", "float", 0.5, "amplitude of a pulse fired by ~/trigger_pulse", "W", 0.0, 10.0),
     ParamSpec("pulse.width_s", "float", 45.0, "width of a pulse fired by ~/trigger_pulse", "s", 0.0, 86400.0),
+    ParamSpec("lockstep_heartbeat_s", "float", 4.0, "lock-step: period of the state topic between changes (a "
+              "heartbeat for the gateway's component health, below its components.stale_s)", "s", 0.1, 3600.0,
+              read_only=True),
     ParamSpec("schedule.times_s", "float_array", [], "scenario: times at which to start schedule.profiles", "s",
               0.0, 1e9, read_only=True),
     ParamSpec("schedule.profiles", "str_array", [], "scenario: profile started at each of schedule.times_s",
@@ -79,10 +82,11 @@ class LoadInjectorNode(Node):
         self.create_service(Trigger, "~/stop", self.stop_callback)
         if self.lock.lockstep:
             self.lock.add_wake_source(self._next_event_ns, self._run_events)
-            # Lock-step: load and state go out at t = 0 and at every change (edges land exactly on their time);
-            # a periodic state would cost a tick round trip every publish.state_period_s for no new information.
+            # Lock-step: load and state go out at t = 0 and at every change (edges land exactly on their time),
+            # plus a slow heartbeat state: a state every publish.state_period_s would cost a tick round trip each.
             self.lock.add_wake_source(self._next_change_ns, self.publish_all)
             self.lock.add_wake_source(lambda t_ns: 0 if t_ns < 0 else None, self.publish_all)
+            self.lock.every(self.params["lockstep_heartbeat_s"], self.publish_state)
         else:
             self.lock.every(self.core.publish_period_s, lambda t: (self._realtime_events(), self.publish_load(t)))
             self.lock.every(self.core.state_period_s, self.publish_state)

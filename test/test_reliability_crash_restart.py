@@ -98,6 +98,28 @@ class Graph:
                 return True
         return False
 
+    def fresh_measurement(self) -> bool:
+        s = self.last(self.ctrl)
+        return math.isfinite(float(s["measurement_k"])) and s["stale"] is False
+
+    def settle(self) -> None:
+        """Bring the graph back to IMAGING at the set-point: restart any dead node, wait for a fresh measurement
+        before closing the loop (a loop closed on no sample holds the reduced current and drifts off), then wait
+        until three successive samples are within 0.3 K of the set-point."""
+        for child in self.children.values():
+            if child.proc is None or child.proc.poll() is not None:
+                self.restart(child.name)
+        for name in FILES:
+            assert self.client.wait_for_node(name, 30.0), name
+        self.wait(lambda: len(self.hk) >= 2 and self.fresh_measurement(), 30.0, "a fresh measurement")
+        if self.last(self.hk)["mode"] != "IMAGING":
+            self.tc("mode", "IMAGING")
+        self.wait(lambda: self.last(self.ctrl)["mode"] == "closed_loop", 10.0, "closed loop")
+        self.wait(lambda: all(v == "OK" for v in self.components().values()), 20.0, "all components OK")
+        self.wait(lambda: len(self.ctrl) >= 3 and all(
+            abs(float(parse_state(s)["measurement_k"]) - SETPOINT_K) < 0.3 for s in self.ctrl[-3:]),
+            120.0, "the loop settled at the set-point")
+
     def close(self) -> None:
         try:
             self.sup.stop_all()
@@ -120,16 +142,15 @@ def _currents_ok(values) -> bool:
 def graph(tmp_path_factory: pytest.TempPathFactory):
     g = Graph(tmp_path_factory.mktemp("crash_logs"))
     try:
-        for name in FILES:
-            assert g.client.wait_for_node(name, 30.0), name
-        g.wait(lambda: len(g.hk) >= 2 and len(g.ctrl) >= 2, 20.0, "first telemetry")
-        g.tc("mode", "IMAGING")
-        g.wait(lambda: g.last(g.ctrl)["mode"] == "closed_loop", 10.0, "closed loop")
-        g.wait(lambda: all(v == "OK" for v in g.components().values()), 10.0, "all components OK")
-        g.client.spin_for(3.0)
         yield g
     finally:
         g.close()
+
+
+@pytest.fixture(autouse=True)
+def _settled(graph: Graph) -> None:
+    """Each test starts from IMAGING at the set-point with all four nodes alive, so one failure cannot cascade."""
+    graph.settle()
 
 
 def test_kill_load_injector(graph):
@@ -209,12 +230,9 @@ def test_kill_controller_gateway_reports_stale_and_controller_rejoins(graph):
         "the plant must hold the last valid current command"
     g.restart("controller")
     g.wait(lambda: g.components()["controller"] == "OK", 20.0, "controller back")
-    assert _currents_ok(m.data for m in g.cur)
-
-
-def test_restarted_controller_is_commanded_back_to_closed_loop(graph):
-    g = graph
+    # the restarted controller boots in open loop; the gateway (still in IMAGING) commands it back to closed loop
     g.wait(lambda: g.last(g.ctrl)["mode"] == "closed_loop", 10.0, "controller re-commanded to closed loop")
+    assert _currents_ok(m.data for m in g.cur)
 
 
 def test_fastdds_shm_clean_after_kills(graph):

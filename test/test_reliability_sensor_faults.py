@@ -250,11 +250,14 @@ def test_runtime_injection_via_set_parameters(realtime_graph):
         t0 = time.monotonic()
         assert c.spin_until(tripped, 10.0), [e.name for e in events]
         detect_s = time.monotonic() - t0
+        n_ctrl = len(ctrl)
         assert c.spin_until(lambda: parse_state(hk[-1])["mode"] == "SAFE", 5.0)
         c.spin_for(2.0)
         mid = parse_state(ctrl[-1])
         assert mid["rejected_samples"] > before["rejected_samples"]
-        assert mid["measurement_k"] == before["measurement_k"]
+        # once the fault is seen, no NaN reaches the controller: its last valid measurement stays frozen
+        during = [parse_state(s)["measurement_k"] for s in ctrl[n_ctrl:]]
+        assert len(during) >= 2 and len(set(during)) == 1, during
         assert parse_state(hk[-1])["health"] in ("ERROR", "STALE")
         # dropout: the controller goes stale
         assert c.set_parameters("plant_simulator", {"fault.sensor": "dropout"})[0].successful

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -55,8 +56,72 @@ def collect(params_path: Path | None = None, transients: bool = False) -> dict[s
     return out
 
 
-def _fmt(v: Any) -> str:
-    return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.2f}"
+def _fmt(v: Any, spec: str = ".2f") -> str:
+    return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, spec)
+
+
+Column = tuple[str, int, Callable[[dict[str, Any]], str]]
+
+
+def _col(header: str, width: int, key: str, spec: str) -> Column:
+    return header, width, lambda r: _fmt(r[key], spec)
+
+
+def _table(title: str, rows: list[dict[str, Any]], columns: list[Column]) -> None:
+    print(title)
+    print("  " + " ".join(f"{h:>{w}}" for h, w, _ in columns))
+    for r in rows:
+        print("  " + " ".join(f"{f(r):>{w}}" for _, w, f in columns))
+
+
+def _step(r: dict[str, Any], prefix: str = "") -> str:
+    return f"{r[prefix + 'start_k']:.2f}->{r[prefix + 'final_k']:.2f}"
+
+
+def _print(data: dict[str, Any], graph: bool) -> None:
+    """The side-by-side tables; ``graph`` adds the core columns beside the graph's (``cryocooler validate --graph``)."""
+    model = "graph K" if graph else "model K"
+    core = " (graph, core)" if graph else ""
+    if "table1" in data:
+        cols = [_col("I (A)", 6, "current_a", ".2f"), _col("paper K", 9, "paper_k", ".2f"),
+                _col(model, 9, "model_k", ".3f")]
+        if graph:
+            cols += [_col("core K", 9, "core_k", ".3f"), _col("g-c K", 8, "graph_minus_core_k", "+.4f")]
+        _table(f"Table 1 - steady cold tip vs motor current (no load){core}", data["table1"],
+               [*cols, _col("error K", 8, "error_k", "+.3f")])
+    if data.get("figs8_10"):
+        cols = [("fig", 5, lambda r: str(r["figure"])), ("step A", 11, lambda r: f"{r['from_a']:.2f}->{r['to_a']:.2f}")]
+        if not graph:
+            cols.append(("paper K", 15, lambda r: _step(r, "paper_")))
+        cols += [(model, 15, _step), _col("t63 s", 6, "t63_s", ".0f")]
+        if graph:
+            cols.append(_col("core", 5, "core_t63_s", ".0f"))
+        cols.append(_col("t95 s", 6, "t95_s", ".0f"))
+        if graph:
+            cols.append(_col("core", 5, "core_t95_s", ".0f"))
+        _table(f"Figs 8-10 - open-loop current steps (diode mount){core}", data["figs8_10"], cols)
+    if "table2" in data:
+        cols = [_col("Q (W)", 7, "load_w", ".4f"), _col("pulse s", 8, "pulse_s", ".1f"),
+                _col("paper K", 9, "paper_peak_k", ".2f"), _col(model, 9, "model_peak_k", ".3f")]
+        if graph:
+            cols += [_col("core K", 9, "core_peak_k", ".3f"), _col("g-c K", 8, "graph_minus_core_k", "+.4f")]
+        _table(f"Table 2 - peak diode-mount temperature for a load pulse{core}", data["table2"],
+               [*cols, _col("error K", 8, "error_k", "+.3f")])
+    if "cooldown" in data:
+        c = data["cooldown"]
+        line = (f"Fig. 7 - cool-down at {c['input_power_w']:.2f} W: paper {_fmt(c['paper_min'])} min, "
+                f"{model.split()[0]} {_fmt(c['model_min'])} min")
+        if graph:
+            line += (f", core {_fmt(c['core_min'])} min; final {c['final_k']:.3f} K "
+                     f"(core {c['core_final_k']:.3f} K)")
+        print(line)
+    if "table3" in data:
+        cols = [("case", 11, lambda r: r["case"]), ("response", 11, lambda r: r["response"]),
+                ("metric", 12, lambda r: r["metric"]), _col("paper", 7, "paper", ".2f"),
+                _col(model.split()[0], 8, "model", ".2f")]
+        if graph:
+            cols.append(_col("core", 8, "core", ".2f"))
+        _table(f"Table 3 - closed loop{core or ' (paper vs model)'}", data["table3"], cols)
 
 
 def _run_graph(args: argparse.Namespace) -> int:
@@ -67,43 +132,12 @@ def _run_graph(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(data, indent=2))
         return 0
-    if "table1" in data:
-        print("Table 1 - steady cold tip vs motor current (no load), graph beside core")
-        print(f"  {'I (A)':>6} {'paper K':>9} {'graph K':>9} {'core K':>9} {'g-c K':>8} {'error K':>8}")
-        for r in data["table1"]:
-            print(f"  {r['current_a']:6.2f} {r['paper_k']:9.2f} {r['model_k']:9.3f} {r['core_k']:9.3f} "
-                  f"{r['graph_minus_core_k']:+8.4f} {r['error_k']:+8.3f}")
-    if data.get("figs8_10"):
-        print("Figs 8-10 - open-loop current steps (diode mount), graph beside core")
-        print(f"  {'fig':>5} {'step A':>11} {'graph K':>15} {'t63 s':>6} {'core':>5} {'t95 s':>6} {'core':>5}")
-        for r in data["figs8_10"]:
-            print(f"  {r['figure']:>5} {r['from_a']:.2f}->{r['to_a']:.2f} {r['start_k']:7.2f}->{r['final_k']:6.2f} "
-                  f"{r['t63_s']:6.0f} {_fmt0(r['core_t63_s']):>5} {r['t95_s']:6.0f} {_fmt0(r['core_t95_s']):>5}")
-    if "table2" in data:
-        print("Table 2 - peak diode-mount temperature for a load pulse, graph beside core")
-        print(f"  {'Q (W)':>7} {'pulse s':>8} {'paper K':>9} {'graph K':>9} {'core K':>9} {'g-c K':>8} {'error K':>8}")
-        for r in data["table2"]:
-            print(f"  {r['load_w']:7.4f} {r['pulse_s']:8.1f} {r['paper_peak_k']:9.2f} {r['model_peak_k']:9.3f} "
-                  f"{r['core_peak_k']:9.3f} {r['graph_minus_core_k']:+8.4f} {r['error_k']:+8.3f}")
-    if "cooldown" in data:
-        c = data["cooldown"]
-        print(f"Fig. 7 - cool-down at {c['input_power_w']:.2f} W: paper {_fmt(c['paper_min'])} min, graph "
-              f"{_fmt(c['model_min'])} min, core {_fmt(c['core_min'])} min; final {c['final_k']:.3f} K "
-              f"(core {c['core_final_k']:.3f} K)")
-    if "table3" in data:
-        print("Table 3 - closed loop (paper, graph, core)")
-        for r in data["table3"]:
-            print(f"  {r['case']:>11} {r['response']:>11} {r['metric']:>12} {_fmt(r['paper']):>7} "
-                  f"{_fmt(r['model']):>8} {_fmt(r['core']):>8}")
+    _print(data, graph=True)
     g = data["graph"]
     print(f"graph vs core: largest temperature difference {_fmt(g['max_abs_graph_minus_core_k'])} K "
           f"(tolerance {g['tolerance_k']} K); wall time per experiment "
           + ", ".join(f"{k} {v:.0f} s" for k, v in g["wall_s"].items()))
     return 0
-
-
-def _fmt0(v: Any) -> str:
-    return "-" if v is None else f"{v:.0f}"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -114,27 +148,5 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(data, indent=2))
         return 0
-    print("Table 1 - steady cold tip vs motor current (no load)")
-    print(f"  {'I (A)':>6} {'paper K':>9} {'model K':>9} {'error K':>8}")
-    for r in data["table1"]:
-        print(f"  {r['current_a']:6.2f} {r['paper_k']:9.2f} {r['model_k']:9.2f} {r['error_k']:+8.3f}")
-    print("Table 2 - peak sensor temperature for a load pulse")
-    print(f"  {'Q (W)':>7} {'pulse s':>8} {'paper K':>9} {'model K':>9} {'error K':>8}")
-    for r in data["table2"]:
-        print(f"  {r['load_w']:7.4f} {r['pulse_s']:8.1f} {r['paper_peak_k']:9.2f} {r['model_peak_k']:9.2f} "
-              f"{r['error_k']:+8.3f}")
-    c = data["cooldown"]
-    print(f"Fig. 7 - cool-down at {c['input_power_w']:.2f} W: paper {_fmt(c['paper_min'])} min, "
-          f"model {_fmt(c['model_min'])} min")
-    print("Figs 8-10 - open-loop current steps (sensor reading)")
-    print(f"  {'fig':>5} {'step A':>11} {'paper K':>15} {'model K':>15} {'t63 s':>6} {'t95 s':>6}")
-    for r in data["figs8_10"]:
-        print(f"  {r['figure']:>5} {r['from_a']:.2f}->{r['to_a']:.2f} {r['paper_start_k']:7.2f}->"
-              f"{r['paper_final_k']:6.2f} {r['start_k']:7.2f}->{r['final_k']:6.2f} {r['t63_s']:6.0f} "
-              f"{r['t95_s']:6.0f}")
-    if "table3" in data:
-        print("Table 3 - closed loop (paper vs model)")
-        for r in data["table3"]:
-            print(f"  {r['case']:>11} {r['response']:>11} {r['metric']:>12} {_fmt(r['paper']):>7} "
-                  f"{_fmt(r['model']):>7}")
+    _print(data, graph=False)
     return 0

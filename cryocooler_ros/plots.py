@@ -80,12 +80,34 @@ def _mode_changes(channels: Mapping[str, ArrayLike], n: int) -> list[tuple[int, 
     return [(i, labels[i]) for i in range(n) if i == 0 or labels[i] != labels[i - 1]]
 
 
+MODE_LABEL_ROWS = 3  # labels closer than MODE_LABEL_GAP of the x span are stacked in up to this many rows
+MODE_LABEL_GAP = 0.12
+MODE_LABEL_ROW_PT = 10.0
+
+
+def _label_rows(xs: list[float], span: float) -> list[int]:
+    """Row (0 = top) for each mode label at ``xs`` so that labels closer than ``MODE_LABEL_GAP·span`` do not overlap."""
+    rows: list[int] = []
+    last_x: dict[int, float] = {}
+    for xv in xs:
+        row = next((r for r in range(MODE_LABEL_ROWS) if r not in last_x or xv - last_x[r] >= MODE_LABEL_GAP * span),
+                   len(rows) % MODE_LABEL_ROWS)
+        last_x[row] = xv
+        rows.append(row)
+    return rows
+
+
 def _mark_modes(ax: Axes, x: np.ndarray, changes: list[tuple[int, str]]) -> None:
-    for k, (i, label) in enumerate(changes):
+    if not changes:
+        return
+    xs = [float(x[i]) for i, _ in changes]
+    span = float(x[-1] - x[0]) if len(x) > 1 else 1.0
+    for k, ((i, label), row) in enumerate(zip(changes, _label_rows(xs, span or 1.0), strict=True)):
         if k:
             ax.axvline(x[i], color=COLORS["mode"], linestyle=":", linewidth=1.0)
-        ax.annotate(label, xy=(x[i], 1.0), xycoords=("data", "axes fraction"), xytext=(3, -3),
-                    textcoords="offset points", va="top", fontsize=8, color=COLORS["mode"])
+        ax.annotate(label, xy=(x[i], 1.0), xycoords=("data", "axes fraction"),
+                    xytext=(3, -3 - row * MODE_LABEL_ROW_PT), textcoords="offset points", va="top", fontsize=8,
+                    color=COLORS["mode"])
 
 
 def _temperature(ax: Axes, x: np.ndarray, temp: np.ndarray, sp: np.ndarray | None, fsp: np.ndarray | None) -> None:

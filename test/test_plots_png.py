@@ -84,3 +84,13 @@ def test_pv_loop_of_the_plant(tmp_path):
     v, p = plant.pv_loop()
     assert np.ptp(v) > 0 and np.ptp(p) > 0
     _check_png(plot_pv_loop(v, p, tmp_path / "pv.png", "P-V loop at 1.55 A"))
+
+
+def test_close_mode_labels_are_stacked_not_overlaid():
+    from cryocooler_ros.plots import MODE_LABEL_GAP, _label_rows
+
+    span = 3600.0
+    close = MODE_LABEL_GAP * span / 4
+    rows = _label_rows([0.0, close, 2 * close, 0.5 * span, 0.5 * span + close, 0.9 * span], span)
+    assert rows[:3] == [0, 1, 2]  # OFF -> COOLDOWN -> IMAGING within a few minutes: three rows
+    assert rows[3:] == [0, 1, 0]  # far from the others: back to the top row

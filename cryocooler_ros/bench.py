@@ -4,7 +4,8 @@ A benchmark, never a pass/fail test: every figure is measured and printed. What 
 
 - ``graph_speedup``: simulated s / wall s of a closed-loop scenario (:func:`bench_scenario`, 1 h; ``--quick``
   shorter) on the full graph in lock-step simulated time, recording included (``cryocooler run`` end to end: start,
-  run, stop, post-processing without plots).
+  run, stop, post-processing without plots); ``graph_loop_speedup``: the same without bring-up and shut-down (from
+  the first ``/clock`` message to the recorder's final sync).
 - ``deterministic``: the same scenario run twice gives byte-identical housekeeping CSVs.
 - ``latency_ms``: in real time, from the receipt of a diode sample on ``/cryocooler/sensor/temperature`` to the
   receipt of the next current command on ``/cryocooler/cmd/current_a`` (both by one in-process client, so transport
@@ -71,7 +72,7 @@ def measure_speedup(duration_s: float, base: Path, out: TextIO = sys.stderr) -> 
         res = run_scenario(scenario, d, progress=False, out=out)
         wall = time.monotonic() - t0
         csv = d / "housekeeping.csv"
-        runs.append({"completed": res.completed, "sim_s": res.sim_time_s, "wall_s": wall,
+        runs.append({"completed": res.completed, "sim_s": res.sim_time_s, "wall_s": wall, "loop_s": res.loop_wall_s,
                      "runner_wall_s": res.wall_time_s, "csv": csv.read_bytes() if csv.exists() else b"",
                      "failures": res.failures})
         print(f"bench: simulated run {k + 1}: {res.sim_time_s:g} s in {wall:.1f} s wall", file=out, flush=True)
@@ -80,6 +81,8 @@ def measure_speedup(duration_s: float, base: Path, out: TextIO = sys.stderr) -> 
         "graph_speedup": duration_s / runs[0]["wall_s"] if ok else None,
         "graph_speedup_second_run": duration_s / runs[1]["wall_s"] if ok else None,
         "graph_wall_s": [r["wall_s"] for r in runs],
+        "graph_loop_speedup": duration_s / runs[0]["loop_s"] if ok and runs[0]["loop_s"] else None,
+        "graph_loop_wall_s": [r["loop_s"] for r in runs],
         "deterministic": ok and runs[0]["csv"] == runs[1]["csv"] and len(runs[0]["csv"]) > 0,
         "csv_rows": runs[0]["csv"].count(b"\n") - 1,
         "failures": [f for r in runs for f in r["failures"]],
@@ -221,16 +224,29 @@ def measure_model(duration_s: float = 1200.0, repeats: int = 3) -> dict[str, Any
             "model_vs_solve_ivp_final_k": end_fast - end_ivp}
 
 
-def run_bench(quick: bool = False, out: TextIO = sys.stderr, work_dir: Path | None = None) -> dict[str, Any]:
-    """Every figure of the module docstring as one JSON-serialisable dict."""
+#: Groups of figures :func:`run_bench` can be limited to (``cryocooler bench --only``).
+GROUPS = ("graph_speedup", "realtime", "model")
+
+
+def run_bench(quick: bool = False, out: TextIO = sys.stderr, work_dir: Path | None = None,
+              only: tuple[str, ...] | None = None) -> dict[str, Any]:
+    """Every figure of the module docstring as one JSON-serialisable dict (``only``: those groups of :data:`GROUPS`;
+    ``graph_speedup`` includes ``deterministic``)."""
+    wanted = set(only or GROUPS)
+    unknown = wanted - set(GROUPS)
+    if unknown:
+        raise ValueError(f"unknown benchmark group(s) {sorted(unknown)}; known: {', '.join(GROUPS)}")
     sim_s = 600.0 if quick else 3600.0
     rt_s = 8.0 if quick else 20.0
     result: dict[str, Any] = {"quick": quick, "speedup_scenario_s": sim_s, "realtime_s": rt_s}
-    result.update(measure_model(repeats=1 if quick else 3))
+    if "model" in wanted:
+        result.update(measure_model(repeats=1 if quick else 3))
     with tempfile.TemporaryDirectory(prefix="cryocooler-bench-") as tmp:
         base = Path(work_dir) if work_dir is not None else Path(tmp)
-        result.update(measure_speedup(sim_s, base, out))
-        result.update(measure_realtime(rt_s, base, out))
-    order = ("graph_speedup", "deterministic", "latency_ms", "jitter_ms", "model_cooldown_s", "solve_ivp_cooldown_s",
-             "model_speedup_vs_solve_ivp", "bringup_s", "rss_mib_per_node")
-    return {**{k: result[k] for k in order}, **{k: v for k, v in result.items() if k not in order}}
+        if "graph_speedup" in wanted:
+            result.update(measure_speedup(sim_s, base, out))
+        if "realtime" in wanted:
+            result.update(measure_realtime(rt_s, base, out))
+    order = ("graph_speedup", "graph_loop_speedup", "deterministic", "latency_ms", "jitter_ms", "model_cooldown_s",
+             "solve_ivp_cooldown_s", "model_speedup_vs_solve_ivp", "bringup_s", "rss_mib_per_node")
+    return {**{k: result[k] for k in order if k in result}, **{k: v for k, v in result.items() if k not in order}}

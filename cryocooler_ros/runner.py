@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import signal
+import struct
 import sys
 import tempfile
 import time
@@ -22,7 +23,6 @@ import rclpy.experimental
 import yaml
 from rclpy.context import Context
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 
 from .config import config_path
 from .load.profiles import profile_to_dict
@@ -79,14 +79,14 @@ class RunResult:
     metrics: dict[str, Any] = field(default_factory=dict)
     files: dict[str, str] = field(default_factory=dict)
     failures: list[str] = field(default_factory=list)
+    #: Lock-step: wall time from the first ``/clock`` message to the recorder's final sync (bring-up excluded).
+    loop_wall_s: float | None = None
 
 
 class _Recorder:
     """In-process recorder node: MCAP of every topic, CSV of the housekeeping channels."""
 
     def __init__(self, out_dir: Path, end_s: float, lockstep: bool, topics: dict[str, type]) -> None:
-        from diagnostic_msgs.msg import DiagnosticStatus
-
         from .nodes.common import parse_state
         from .recording import CsvChannels, McapRecorder
         from .ros.lockstep import Participant
@@ -104,9 +104,12 @@ class _Recorder:
         self.done = False
         self.latest: dict[str, Any] = {}
         self.sim_ns = 0
+        self.first_clock_wall: float | None = None
+        self.done_wall: float | None = None
         self._parse = parse_state
-        self._status_type = DiagnosticStatus
-        self.lock = Participant(self.node, "recorder", lockstep=lockstep, phase=2)
+        # Non-blocking: nothing waits for the recorder's work (it feeds nothing back), so it overlaps with the rest
+        # of the graph; each sync still waits until every message announced before it has arrived.
+        self.lock = Participant(self.node, "recorder", lockstep=lockstep, phase=2, blocking=False)
         for topic, msg_type in topics.items():
             self.mcap.add_topic(topic, _type_name(msg_type))
             cb = self._callback(topic)
@@ -123,30 +126,37 @@ class _Recorder:
                                       self._sync)
 
     def _callback(self, topic: str):
-        def cb(data: bytes) -> None:
-            if topic == "/clock":
-                from rosgraph_msgs.msg import Clock
+        if topic == "/clock":
+            def clock_cb(data: bytes) -> None:
+                # rosgraph_msgs/Clock in CDR: 4-byte encapsulation header, int32 sec, uint32 nanosec
+                sec, nanosec = struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
+                self.sim_ns = sec * 1_000_000_000 + nanosec
+                if self.first_clock_wall is None:
+                    self.first_clock_wall = time.monotonic()
+                self.mcap.write(topic, data, self.sim_ns)
+            return clock_cb
 
-                c = deserialize_message(data, Clock).clock
-                self.sim_ns = c.sec * 1_000_000_000 + c.nanosec
+        def cb(data: bytes) -> None:
             self.mcap.write(topic, data, self.sim_ns)
             if topic == "/cryocooler/tm/housekeeping":
-                packet = self._parse(deserialize_message(data, self._status_type))
+                packet = self._parse(data)
                 row = {_HK_RENAME.get(k, k): v for k, v in packet.items() if _HK_RENAME.get(k, k) in CSV_COLUMNS}
                 self.latest = packet
                 self.csv.write_row(row)
             elif topic == "/cryocooler/controller/state":
-                state = self._parse(deserialize_message(data, self._status_type))
+                state = self._parse(data)
                 self.samples.write_row({k: v for k, v in state.items() if k in SAMPLE_COLUMNS})
         return cb
 
     def _sync(self, t_s: float) -> None:
         if t_s >= self.end_s - 1e-9:
             self.done = True
+            self.done_wall = time.monotonic()
 
-    def spin_for(self, seconds: float) -> None:
+    def spin_for(self, seconds: float, *, until_done: bool = False) -> None:
+        """Spin for ``seconds`` (wall), or less if ``until_done`` and the final sync has run."""
         end = time.monotonic() + seconds
-        while time.monotonic() < end:
+        while time.monotonic() < end and not (until_done and self.done):
             self.executor.spin_once(timeout_sec=min(0.05, max(0.0, end - time.monotonic())))
 
     def close(self) -> None:
@@ -239,7 +249,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, realtime: bool = False, r
     try:
         sup.start_all()
         while not stop["flag"]:
-            recorder.spin_for(0.2)
+            recorder.spin_for(0.2, until_done=lockstep)
             if sup.poll() and not restart:
                 break
             packet = recorder.latest
@@ -269,6 +279,8 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, realtime: bool = False, r
             signal.signal(s, h)
     result = RunResult(out_dir, completed, float(recorder.latest.get("time_s", 0.0) or 0.0), wall,
                        failures=list(sup.failures))
+    if recorder.first_clock_wall is not None and recorder.done_wall is not None:
+        result.loop_wall_s = recorder.done_wall - recorder.first_clock_wall
     result.files = {"recording": str(out_dir / "recording.mcap"), "csv": str(out_dir / "housekeeping.csv"),
                     "samples_csv": str(out_dir / "controller_samples.csv"), "logs": str(out_dir / "logs")}
     _post_process(scenario, result)

@@ -17,6 +17,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--quick", action="store_true", help="shorter runs (10 min simulated, 8 s real time)")
     parser.add_argument("--keep", type=Path, default=None, help="keep the runs in this folder")
+    parser.add_argument("--only", action="append", choices=("graph_speedup", "realtime", "model"),
+                        help="measure only this group (repeatable; default: all)")
 
 
 def _fmt(v: Any, unit: str = "", digits: int = 2) -> str:
@@ -27,8 +29,9 @@ def run(args: argparse.Namespace) -> int:
     """Measure and print; exit status 0 (a benchmark does not fail on timing)."""
     from ..bench import run_bench
 
-    data = run_bench(quick=args.quick, out=sys.stderr, work_dir=args.keep)
-    if args.json:
+    data = run_bench(quick=args.quick, out=sys.stderr, work_dir=args.keep,
+                     only=tuple(args.only) if args.only else None)
+    if args.json or args.only:
         print(json.dumps(data, indent=2))
         return 0
     print(f"graph speed-up ({data['speedup_scenario_s']:g} s closed loop, recording): "

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Mapping
 from typing import Any
 
@@ -37,6 +38,69 @@ def state_message(name: str, values: Mapping[str, Any], level: bytes = Diagnosti
                             values=[KeyValue(key=k, value=_fmt(v)) for k, v in values.items()])
 
 
+def state_bytes(name: str, values: Mapping[str, Any], level: bytes = DiagnosticStatus.OK, message: str = "",
+                hardware_id: str = "") -> bytes:
+    """:func:`state_message` serialised (CDR, as a ``DiagnosticStatus``), for ``publish`` of raw bytes.
+
+    The same message on the wire without building one ``KeyValue`` object per entry (the state topics are the
+    bulk of the graph's traffic).
+    """
+    out = bytearray(_LE_HEADER)
+    out += level
+    for text in (name, message, hardware_id):
+        _put_str(out, text)
+    out += b"\x00" * (-(len(out) - 4) % 4)
+    out += struct.pack("<I", len(values))
+    for k, v in values.items():
+        _put_str(out, k)
+        _put_str(out, _fmt(v))
+    return bytes(out)
+
+
+_LE_HEADER = b"\x00\x01\x00\x00"  # CDR encapsulation: little-endian
+_SCALAR_FORMATS = {"Float64": "<d", "UInt64": "<Q", "Bool": "<?3x"}  # Bool padded as rclpy serialises it
+
+
+def scalar_bytes(msg_type: type, value: Any) -> bytes:
+    """A ``std_msgs`` ``Float64``/``UInt64``/``Bool``/``String`` with ``data=value``, serialised (CDR)."""
+    name = msg_type.__name__
+    if name == "String":
+        data = str(value).encode()
+        return _LE_HEADER + struct.pack("<I", len(data) + 1) + data + b"\x00"
+    return _LE_HEADER + struct.pack(_SCALAR_FORMATS[name], value)
+
+
+def _put_str(out: bytearray, text: str) -> None:
+    pad = -(len(out) - 4) % 4  # a string's length (uint32) is 4-aligned relative to the payload
+    if pad:
+        out += b"\x00" * pad
+    data = text.encode()
+    out += struct.pack("<I", len(data) + 1)
+    out += data
+    out.append(0)
+
+
+def _raw_items(data: bytes) -> list[tuple[str, str]]:
+    """The ``(key, value)`` items of a CDR-serialised ``DiagnosticStatus``."""
+    u32 = struct.Struct("<I" if data[1] == 1 else ">I").unpack_from
+    pos = 5  # 4-byte encapsulation header, then the level byte
+
+    def string() -> str:
+        nonlocal pos
+        pos += -(pos - 4) % 4
+        (n,) = u32(data, pos)
+        text = data[pos + 4:pos + 3 + n].decode()
+        pos += 4 + n
+        return text
+
+    for _ in range(3):  # name, message, hardware_id
+        string()
+    pos += -(pos - 4) % 4
+    (count,) = u32(data, pos)
+    pos += 4
+    return [(string(), string()) for _ in range(count)]
+
+
 def _fmt(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
@@ -45,16 +109,19 @@ def _fmt(value: Any) -> str:
     return str(value)
 
 
-def parse_state(msg: DiagnosticStatus) -> dict[str, Any]:
-    """Inverse of :func:`state_message`: numbers as float, true/false as bool, the rest as str."""
+def parse_state(msg: DiagnosticStatus | bytes) -> dict[str, Any]:
+    """Inverse of :func:`state_message`: numbers as float, true/false as bool, the rest as str.
+
+    ``msg`` may also be the serialised message (a ``raw=True`` subscription), which skips building the objects.
+    """
+    items = _raw_items(msg) if isinstance(msg, (bytes, bytearray)) else [(kv.key, kv.value) for kv in msg.values]
     out: dict[str, Any] = {}
-    for kv in msg.values:
-        v = kv.value
-        if v in ("true", "false"):
-            out[kv.key] = v == "true"
+    for key, v in items:
+        if v == "true" or v == "false":
+            out[key] = v == "true"
             continue
         try:
-            out[kv.key] = float(v)
+            out[key] = float(v)
         except ValueError:
-            out[kv.key] = v
+            out[key] = v
     return out

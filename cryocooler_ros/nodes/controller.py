@@ -23,7 +23,7 @@ from ..errors import RangeError
 from ..paramspec import ParamSpec
 from ..ros.lockstep import Participant
 from ..ros.node_base import SpecParameters, run_node
-from .common import KELVIN_OFFSET, LOCKSTEP_SPEC, TOPICS, state_message
+from .common import KELVIN_OFFSET, LOCKSTEP_SPEC, TOPICS, state_bytes
 
 NAME = "controller"
 
@@ -118,7 +118,7 @@ class ControllerNode(Node):
         state["rejected_samples"] = self.rejected_samples
         state["time_s"] = t_s
         level = DiagnosticStatus.WARN if state["stale"] or state["saturated"] else DiagnosticStatus.OK
-        msg = state_message(NAME, state, level, "stale input" if state["stale"] else "")
+        msg = state_bytes(NAME, state, level, "stale input" if state["stale"] else "")
         self.lock.publish_after_ack(self.state_pub, msg)
 
 

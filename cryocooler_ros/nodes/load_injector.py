@@ -38,7 +38,7 @@ from ..paramspec import ParamSpec
 from ..ros.lockstep import Participant
 from ..ros.node_base import SpecParameters, run_node
 from ..schedule import to_ns
-from .common import LOCKSTEP_SPEC, TOPICS, state_message
+from .common import LOCKSTEP_SPEC, TOPICS, state_bytes
 
 NAME = "load_injector"
 
@@ -223,7 +223,7 @@ class LoadInjectorNode(Node):
         st = self.core.state(t_s)
         st = {k: ("" if v is None else v) for k, v in st.items()}
         st["time_s"] = t_s
-        self.state_pub.publish(state_message(NAME, st))
+        self.state_pub.publish(state_bytes(NAME, st))
 
     def publish_all(self, t_s: float) -> None:
         self.publish_load(t_s)

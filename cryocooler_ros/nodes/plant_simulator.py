@@ -27,7 +27,7 @@ from ..ros.lockstep import ClockMaster
 from ..ros.node_base import SpecParameters, run_node
 from ..ros.qos import STREAM
 from ..schedule import NS_PER_S, to_ns
-from .common import KELVIN_OFFSET, LOCKSTEP_SPEC, TOPICS, state_message
+from .common import KELVIN_OFFSET, LOCKSTEP_SPEC, TOPICS, state_bytes
 
 NAME = "plant_simulator"
 
@@ -180,7 +180,7 @@ class PlantSimulatorNode(Node):
         tm["rejected_current_inputs"] = self.rejected_inputs["current"]
         tm["rejected_load_inputs"] = self.rejected_inputs["load"]
         level = DiagnosticStatus.OK if tm["sensor_valid"] else DiagnosticStatus.ERROR
-        self.state_pub.publish(state_message(NAME, tm, level))
+        self.state_pub.publish(state_bytes(NAME, tm, level))
 
     def _on_end(self) -> None:
         self.get_logger().info(f"simulation end reached at t={self.t_ns / NS_PER_S:g} s "

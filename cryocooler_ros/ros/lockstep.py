@@ -1,10 +1,11 @@
 """Lock-step simulated time: the plant is the clock master and no node can miss a sample.
 
-Protocol (all on reliable topics, messages are ``diagnostic_msgs/DiagnosticStatus`` with ``KeyValue`` items):
+Protocol (all on reliable topics; messages are ``std_msgs/String``, serialised by hand and published raw, one
+text ``kind<TAB>sender<TAB>key=value<TAB>...``, so a tick costs no per-field message objects):
 
 * Each participant (controller, load injector, gateway, recorder) sends ``hello`` on :data:`ACK_TOPIC` once all
   its subscriptions and publishers are matched, repeating on a wall-clock timer until the first tick arrives.
-  ``hello`` carries its phase and first wake time.
+  ``hello`` carries its phase, whether it blocks time, and its first wake time.
 * The plant, once every configured participant said hello, publishes ``/clock`` and its samples for time t, then
   ``tick`` (t, phase, and ``n:<topic>`` = how many messages have been published so far on each counted topic) on
   :data:`TICK_TOPIC`, one phase after the other (the gateway's phase 0 before the actuators' phase 1, so a
@@ -12,8 +13,12 @@ Protocol (all on reliable topics, messages are ``diagnostic_msgs/DiagnosticStatu
 * A participant that is due at t waits until it has received at least the announced number of messages on each
   counted topic it subscribes to, runs its work for t, then answers ``ack`` (t, phase, next wake time, and its own
   publish counts). Participants not due at t ignore the tick.
-* The plant advances to the earliest next wake (or its own next sensor sample) only when every due participant
-  acknowledged and it has received every message those acks announce.
+* The plant advances to the earliest next wake (or its own next sensor sample) only when every due *blocking*
+  participant acknowledged and it has received every message those acks announce. Times at which only the plant
+  has work (a sensor readout nobody samples at once) cost no round trip.
+* A *non-blocking* participant (the recorder: it consumes everything and feeds nothing back) publishes no counted
+  topic and has a static schedule; time goes on while it works, and its next tick waits for its previous ack,
+  so it lags by at most one of its periods while its work overlaps with the rest of the graph.
 
 Determinism follows: what each node computes at t depends only on messages published before t, all of which it
 is known to have received. In real-time mode the same :class:`Participant` API runs work on ROS timers.
@@ -21,22 +26,25 @@ is known to have received. In real-time mode the same :class:`Participant` API r
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Callable
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from std_msgs.msg import String
 
 from ..schedule import NS_PER_S, Schedule, to_s
 from .qos import STREAM
 
 TICK_TOPIC = "/cryocooler/sim/tick"  # one sub-topic per participant: /cryocooler/sim/tick/<name>
 ACK_TOPIC = "/cryocooler/sim/ack"
-HELLO_PERIOD_S = 0.2
+HELLO_PERIOD_S = 0.05
 
 __all__ = ["ACK_TOPIC", "TICK_TOPIC", "ClockMaster", "CountingPublisher", "Participant", "decode", "encode",
            "tick_topic"]
+
+_LE_HEADER = b"\x00\x01\x00\x00"  # CDR encapsulation: little-endian, no options
 
 
 def tick_topic(name: str) -> str:
@@ -44,21 +52,37 @@ def tick_topic(name: str) -> str:
     return f"{TICK_TOPIC}/{name}"
 
 
-def encode(name: str, message: str, items: dict[str, Any]) -> DiagnosticStatus:
-    """A lock-step message: ``name`` (sender), ``message`` (kind) and string-valued items."""
-    return DiagnosticStatus(
-        name=name, message=message, values=[KeyValue(key=k, value=str(v)) for k, v in items.items()]
-    )
+def encode(name: str, message: str, items: dict[str, Any]) -> bytes:
+    """A lock-step message as the CDR bytes of a ``std_msgs/String``: kind ``message``, sender ``name``, items."""
+    text = "\t".join([message, name, *(f"{k}={v}" for k, v in items.items())]).encode()
+    return _LE_HEADER + struct.pack("<I", len(text) + 1) + text + b"\x00"
 
 
-def decode(msg: DiagnosticStatus) -> dict[str, str]:
-    """The items of a lock-step message as a dict."""
-    return {kv.key: kv.value for kv in msg.values}
+def decode(data: bytes) -> tuple[str, str, dict[str, str]]:
+    """Inverse of :func:`encode`: ``(sender, kind, items)`` from the CDR bytes of a ``std_msgs/String``."""
+    (n,) = struct.unpack_from("<I" if data[1] == 1 else ">I", data, 4)
+    kind, name, *rest = data[8:8 + n - 1].decode().split("\t")
+    return name, kind, dict(kv.partition("=")[::2] for kv in rest)
 
 
 def counts_of(items: dict[str, str]) -> dict[str, int]:
     """The ``n:<topic>`` publish counts of a decoded message."""
     return {k[2:]: int(v) for k, v in items.items() if k.startswith("n:")}
+
+
+def _next_after(schedule: Schedule, after_ns: int) -> int | None:
+    """The earliest time >= ``after_ns`` at which ``schedule`` would run something, if nothing changes it."""
+    times = []
+    for p in schedule.periodic:
+        t = p.next_ns
+        if t < after_ns:
+            t += -(-(after_ns - t) // p.period_ns) * p.period_ns
+        times.append(t)
+    for next_wake, _ in schedule.wake_sources:
+        t = next_wake(after_ns - 1)
+        if t is not None:
+            times.append(t)
+    return min(times) if times else None
 
 
 class CountingPublisher:
@@ -68,10 +92,14 @@ class CountingPublisher:
         self._pub = node.create_publisher(msg_type, topic, qos)
         self.topic = self._pub.topic_name
         self.count = 0
+        self._precounted = 0  # announced by Participant.after_ack before being published
 
     def publish(self, msg: Any) -> None:
         self._pub.publish(msg)
-        self.count += 1
+        if self._precounted:
+            self._precounted -= 1
+        else:
+            self.count += 1
 
     def get_subscription_count(self) -> int:
         return self._pub.get_subscription_count()
@@ -90,13 +118,17 @@ class Participant:
         True for lock-step simulated time.
     phase
         Order within one tick time: lower phases run first (gateway 0, actuators 1, recorder 2).
+    blocking
+        False for a participant nobody waits for (it must publish no counted topic and keep a static schedule:
+        periodic tasks and wake sources that do not depend on what it receives); time goes on while it works.
     """
 
-    def __init__(self, node: Node, name: str, *, lockstep: bool, phase: int = 1) -> None:
+    def __init__(self, node: Node, name: str, *, lockstep: bool, phase: int = 1, blocking: bool = True) -> None:
         self.node = node
         self.name = name
         self.lockstep = lockstep
         self.phase = phase
+        self.blocking = blocking
         self.schedule = Schedule()
         self._publishers: list[CountingPublisher] = []
         self._received: dict[str, int] = {}
@@ -108,18 +140,21 @@ class Participant:
         self._holds = 0
         self._ack_waiting: int | None = None
         self._deferred: list[tuple[Any, Any]] = []
+        self._after: list[Callable[[], None]] = []
         self._pending_t_ns: int | None = None
         self.now_ns = 0
         if lockstep:
-            self._tick_sub = node.create_subscription(DiagnosticStatus, tick_topic(name), self._tick_callback,
-                                                      STREAM)
-            self._ack_pub = node.create_publisher(DiagnosticStatus, ACK_TOPIC, STREAM)
+            self._tick_sub = node.create_subscription(String, tick_topic(name), self._tick_callback, STREAM,
+                                                      raw=True)
+            self._ack_pub = node.create_publisher(String, ACK_TOPIC, STREAM)
             wall = Clock(clock_type=ClockType.STEADY_TIME)
             self._hello_timer = node.create_timer(HELLO_PERIOD_S, self._hello_callback, clock=wall)
 
     # -- wiring -------------------------------------------------------------------------------------------
     def publisher(self, msg_type: Any, topic: str, qos: Any = STREAM) -> CountingPublisher:
         """A counted publisher (its messages are announced to the lock-step)."""
+        if self.lockstep and not self.blocking:
+            raise ValueError(f"{self.name}: a non-blocking participant cannot announce messages")
         pub = CountingPublisher(self.node, msg_type, topic, qos)
         self._publishers.append(pub)
         return pub
@@ -135,9 +170,10 @@ class Participant:
         full = self.node.resolve_topic_name(topic)
         self._received[full] = 0
         self._expected_publishers[full] = expected
+        received = self._received
 
         def counted(msg: Any) -> None:
-            self._received[full] += 1
+            received[full] += 1
             callback(msg)
             if self._pending is not None:
                 self._try_run_pending()
@@ -186,11 +222,28 @@ class Participant:
         else:
             self._deferred.append((publisher, msg))
 
+    def after_ack(self, work: Callable[[], None], announce: tuple[CountingPublisher, ...] = ()) -> None:
+        """Run ``work()`` right after this tick's ack (building and publishing telemetry nobody in the loop reads).
+
+        ``announce``: counted publishers on which ``work`` publishes exactly one message each; the ack announces
+        them already, so a recorder still waits for them. Outside a lock-step tick ``work`` runs at once.
+        """
+        if not self.lockstep or self._pending_t_ns is None:
+            work()
+            return
+        for pub in announce:
+            pub.count += 1
+            pub._precounted += 1
+        self._after.append(work)
+
     def _send_ack(self, t_ns: int) -> None:
         self._ack_pub.publish(encode(self.name, "ack", self._ack_items(t_ns)))
         deferred, self._deferred = self._deferred, []
         for pub, msg in deferred:
             pub.publish(msg)
+        after, self._after = self._after, []
+        for work in after:
+            work()
 
     def hold(self) -> None:
         """Delay this tick's ack until :meth:`release` (e.g. until a service call made in the tick returns)."""
@@ -217,6 +270,10 @@ class Participant:
     def _ack_items(self, t_ns: int) -> dict[str, Any]:
         nxt = self.schedule.next_due_ns(t_ns + 1) if self._started else self.schedule.next_due_ns(0)
         items: dict[str, Any] = {"t_ns": t_ns, "phase": self.phase, "next_ns": "" if nxt is None else nxt}
+        if not self.blocking:
+            then = None if nxt is None else _next_after(self.schedule, nxt + 1)
+            items["blocking"] = 0
+            items["then_ns"] = "" if then is None else then
         for pub in self._publishers:
             items["n:" + pub.topic] = pub.count
         return items
@@ -231,14 +288,13 @@ class Participant:
             self.node.get_logger().info("lock-step: waiting for the plant and my peers to match",
                                         throttle_duration_sec=2.0)
 
-    def _tick_callback(self, msg: DiagnosticStatus) -> None:
-        items = decode(msg)
+    def _tick_callback(self, data: bytes) -> None:
+        _, _, items = decode(data)
         t_ns, phase = int(items["t_ns"]), int(items["phase"])
-        due = [n for n in items.get("due", "").split(",") if n]
         if not self._started:
             self._started = True
             self._hello_timer.cancel()
-        if phase != self.phase or self.name not in due:
+        if phase != self.phase or self.name not in items.get("due", "").split(","):
             return
         counts = counts_of(items)
         if items.get("join") == self.name:
@@ -252,8 +308,9 @@ class Participant:
     def _try_run_pending(self) -> None:
         assert self._pending is not None
         t_ns, counts = self._pending
+        received = self._received
         for topic, n in counts.items():
-            if topic in self._received and self._received[topic] < n:
+            if received.get(topic, n) < n:
                 return
         self._pending = None
         self.now_ns = t_ns
@@ -321,7 +378,12 @@ class ClockMaster:
         self._subs: list[tuple[str, Any]] = []
         self._phase: dict[str, int] = {}
         self._next: dict[str, int | None] = {}
+        self._then: dict[str, int | None] = {}
+        self._blocking: dict[str, bool] = {}
+        self._outstanding: dict[str, int] = {}  # non-blocking participant -> time of its unacknowledged tick
+        self._lag_wait = False  # a due non-blocking participant has not acknowledged its previous tick yet
         self._peer_counts: dict[str, dict[str, int]] = {}
+        self._announced: dict[str, int] = {}  # topic -> messages announced by the participants' acks
         self._awaiting: set[str] = set()
         self._t_ns = 0
         self._cur_phase = -1
@@ -331,12 +393,14 @@ class ClockMaster:
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._t0_wall_ns = 0
         self._timer = None
-        self._tick_pubs = {n: node.create_publisher(DiagnosticStatus, tick_topic(n), STREAM) for n in participants}
+        self._tick_pubs = {n: node.create_publisher(String, tick_topic(n), STREAM) for n in participants}
+        from builtin_interfaces.msg import Time
         from rosgraph_msgs.msg import Clock as ClockMsg
 
         self._clock_msg = ClockMsg
+        self._time_msg = Time
         self._clock_pub = node.create_publisher(ClockMsg, "/clock", STREAM)
-        self._ack_sub = node.create_subscription(DiagnosticStatus, ACK_TOPIC, self._ack_callback, STREAM)
+        self._ack_sub = node.create_subscription(String, ACK_TOPIC, self._ack_callback, STREAM, raw=True)
         self._start_timer = node.create_timer(HELLO_PERIOD_S, self._start_check, clock=self._wall)
         self._all_hello_at: int | None = None
 
@@ -352,9 +416,10 @@ class ClockMaster:
     def subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: Any = STREAM) -> Any:
         full = self.node.resolve_topic_name(topic)
         self._received[full] = 0
+        received = self._received
 
         def counted(msg: Any) -> None:
-            self._received[full] += 1
+            received[full] += 1
             callback(msg)
             if self.started and not self._awaiting:
                 self._try_advance()
@@ -389,38 +454,60 @@ class ClockMaster:
         self._begin_time(0)
 
     # -- acks -----------------------------------------------------------------------------------------------
-    def _ack_callback(self, msg: DiagnosticStatus) -> None:
-        items = decode(msg)
-        name = msg.name
+    def _ack_callback(self, data: bytes) -> None:
+        name, kind, items = decode(data)
         if name not in self.participants:
             return
         nxt = items.get("next_ns", "")
         self._next[name] = int(nxt) if nxt else None
-        self._peer_counts[name] = counts_of(items)
-        if msg.message == "hello":
+        then = items.get("then_ns", "")
+        self._then[name] = int(then) if then else None
+        counts = counts_of(items)
+        if counts != self._peer_counts.get(name):
+            self._peer_counts[name] = counts
+            self._recount()
+        if kind == "hello":
+            self._blocking[name] = items.get("blocking", "1") != "0"
             if not self.started:
                 self._phase[name] = int(items["phase"])
             elif name in self.lost or name not in self._phase:
                 self.lost.discard(name)
+                self._outstanding.pop(name, None)
                 self._phase[name] = int(items["phase"])
                 self._joining.add(name)
                 self.node.get_logger().warning(f"lock-step: {name} (re)joined at t={self._t_ns / NS_PER_S:g} s")
             return
-        if msg.message == "ack" and int(items["t_ns"]) == self._t_ns and name in self._awaiting:
+        if kind != "ack":
+            return
+        t_ack = int(items["t_ns"])
+        if name in self._outstanding:
+            if t_ack == self._outstanding[name]:
+                del self._outstanding[name]
+                if self._lag_wait:
+                    self._lag_wait = False
+                    self._next_phase()
+            return
+        if t_ack == self._t_ns and name in self._awaiting:
             self._awaiting.discard(name)
             if not self._awaiting:
                 self._try_advance()
 
-    def _announced(self, topic: str) -> int:
-        return sum(c.get(topic, 0) for c in self._peer_counts.values())
+    def _recount(self) -> None:
+        totals: dict[str, int] = {}
+        for peer in self._peer_counts.values():
+            for topic, n in peer.items():
+                totals[topic] = totals.get(topic, 0) + n
+        self._announced = totals
 
     def _inputs_complete(self) -> bool:
-        return all(self._received[t] >= self._announced(t) for t, _ in self._subs)
+        announced = self._announced
+        return all(self._received[t] >= announced.get(t, 0) for t, _ in self._subs)
 
     # -- time -----------------------------------------------------------------------------------------------
     def _due(self, t_ns: int) -> list[str]:
+        nxt = self._next
         return [n for n in self.participants
-                if n in self._phase and self._next.get(n) is not None and self._next[n] <= t_ns]
+                if n in self._phase and nxt.get(n) is not None and nxt[n] <= t_ns]
 
     def _begin_time(self, t_ns: int) -> None:
         """At ``t_ns`` (plant already advanced): publish ``/clock``, run the phases of the due participants.
@@ -428,9 +515,7 @@ class ClockMaster:
         ``/clock`` goes out only at times some participant acts (not at the plant's own intermediate samples,
         which carry their time in their header): every ``use_sim_time`` node wakes for each clock message.
         """
-        from builtin_interfaces.msg import Time
-
-        self._clock_pub.publish(self._clock_msg(clock=Time(sec=t_ns // NS_PER_S, nanosec=t_ns % NS_PER_S)))
+        self._clock_pub.publish(self._clock_msg(clock=self._time_msg(sec=t_ns // NS_PER_S, nanosec=t_ns % NS_PER_S)))
         self._t_ns = t_ns
         self._cur_phase = -1
         self._next_phase()
@@ -442,23 +527,38 @@ class ClockMaster:
             self._cur_phase = -1
             self._schedule_next_time()
             return
-        self._cur_phase = phases[0]
-        names = [n for n in due if self._phase[n] == self._cur_phase]
-        self._awaiting = set(names)
-        items: dict[str, Any] = {"t_ns": self._t_ns, "phase": self._cur_phase, "due": ",".join(names)}
-        totals: dict[str, int] = {pub.topic: pub.count for pub in self._publishers}
-        for peer in self._peer_counts.values():
-            for topic, n in peer.items():
-                totals[topic] = totals.get(topic, 0) + n
+        phase = phases[0]
+        names = [n for n in due if self._phase[n] == phase]
+        if any(n in self._outstanding for n in names):
+            self._lag_wait = True  # resumed by that participant's ack
+            self._arm_watchdog()
+            return
+        self._cur_phase = phase
+        items: dict[str, Any] = {"t_ns": self._t_ns, "phase": phase, "due": ",".join(names)}
+        totals = dict(self._announced)
+        for pub in self._publishers:
+            totals[pub.topic] = totals.get(pub.topic, 0) + pub.count
         items.update({"n:" + topic: n for topic, n in totals.items()})
+        awaiting = set()
         for name in names:
-            msg_items = dict(items)
             if name in self._joining:
+                msg_items = dict(items)
                 msg_items["join"] = name
                 self._joining.discard(name)
-            self._tick_pubs[name].publish(encode("plant", "tick", msg_items))
+                self._tick_pubs[name].publish(encode("plant", "tick", msg_items))
+            else:
+                self._tick_pubs[name].publish(encode("plant", "tick", items))
+            if self._blocking.get(name, True):
+                awaiting.add(name)
+            else:
+                self._outstanding[name] = self._t_ns
+                self._next[name] = self._then.get(name)  # its static schedule: known before its ack
+        self._awaiting = awaiting
         self.ticks += 1
-        self._arm_watchdog()
+        if awaiting:
+            self._arm_watchdog()
+        else:
+            self._try_advance()
 
     def _arm_watchdog(self) -> None:
         """A participant that does not acknowledge within ``ack_timeout_s`` (wall) is declared lost.
@@ -475,27 +575,42 @@ class ClockMaster:
 
     def _watchdog_fired(self) -> None:
         self._watchdog.cancel()
-        if (self._t_ns, self._cur_phase) != self._watchdog_key or not self._awaiting:
+        if (self._t_ns, self._cur_phase) != self._watchdog_key:
             return
-        for name in sorted(self._awaiting):
+        if self._lag_wait:
+            silent = sorted(self._outstanding)
+        elif self._awaiting:
+            silent = sorted(self._awaiting)
+        else:
+            return
+        for name in silent:
             self.lost.add(name)
             self._phase.pop(name, None)
             self._next.pop(name, None)
-            self._peer_counts.pop(name, None)
+            self._outstanding.pop(name, None)
+            if self._peer_counts.pop(name, None) is not None:
+                self._recount()
             self.node.get_logger().error(
                 f"lock-step: {name} did not acknowledge t={self._t_ns / NS_PER_S:g} s within "
                 f"{self.ack_timeout_s:g} s; continuing without it")
         self._awaiting.clear()
-        self._try_advance()
+        if self._lag_wait:
+            self._lag_wait = False
+            self._next_phase()
+        else:
+            self._try_advance()
 
     def _try_advance(self) -> None:
-        if self._awaiting or not self._inputs_complete() or self.ended:
+        if self._awaiting or self._lag_wait or self.ended or not self._inputs_complete():
             return
         if self._cur_phase >= 0:
             self._next_phase()
 
     def _schedule_next_time(self) -> None:
-        """All phases at the current time are done: move to the earliest next wake."""
+        """All phases at the current time are done: move to the earliest next wake.
+
+        Times at which no participant is due (the plant's own samples) are passed through without a round trip.
+        """
         while True:
             wakes = [t for t in self._next.values() if t is not None and t > self._t_ns]
             t_next = min([self._own_wake(self._t_ns), *wakes])

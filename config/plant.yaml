@@ -2,9 +2,10 @@
 # Declared in cryocooler_ros/model/params.py (PLANT_PARAMS); see docs/plant_model.md.
 # Values marked "calibrated" are written by scripts/calibrate_plant.py (do not edit by hand; re-run the script);
 # the paper's nominal value (or "not given") is in the comment next to each. 8 fitted plant values in all (4 shape
-# Table 1: coil length, bore, leak area, regenerator hA; 4 more for Table 2, the Fig. 7 cool-down and the Table 3
-# disturbance peaks: C_E, R, C_M, G_m; plus the controller's drive.gain_a_per_unit in controller.yaml); the fit keeps
-# the load line fold-free and the input power <= 15 W at the Table 1 points (docs/plant_model.md).
+# Table 1: coil length, bore, radiative base load eps*A (cold_tip.leak_model radiation; A_s with linear), regenerator
+# hA; 4 more for Table 2, the Fig. 7 cool-down and the Table 3 disturbance peaks: C_E, R, C_M, G_m; plus the
+# controller's drive.gain_a_per_unit in controller.yaml); the fit keeps the load line fold-free and the input power
+# <= 15 W at the Table 1 points (docs/plant_model.md).
 plant_simulator:
   ros__parameters:
     motor:
@@ -12,8 +13,8 @@ plant_simulator:
       damping_n_s_per_m: 0.116            # paper: 0.116 N s/m
       spring_n_per_m: 40000.0             # paper: 40000 N/m
       flux_density_t: 0.25                # paper: 0.25 T
-      coil_length_m: 113.788               # calibrated; paper: not given
-      coil_resistance_ohm: 4.84114            # calibrated (bounds 1-6 ohm); paper: not given
+      coil_length_m: 204.304               # calibrated; paper: not given
+      coil_resistance_ohm: 4.73518            # calibrated (bounds 1-6 ohm); paper: not given
     drive:
       frequency_hz: 50.0                  # paper: 50 Hz operating cycle
       max_current_a: 3.0                  # accepted coil-current amplitude range [0, max]
@@ -21,7 +22,7 @@ plant_simulator:
     cycle:
       charge_pressure_pa: 2.0e+06         # paper: operating pressure 20 bar
       charge_temperature_k: 300.0         # paper: cycle starts at room temperature 300 K
-      compressor_bore_m: 0.0335685           # calibrated; paper: not given
+      compressor_bore_m: 0.0373025           # calibrated; paper: not given
       compressor_length_m: 0.06           # paper: length of compressor 0.06 m (travel limit: stroke < half of it)
       compression_gap_m: 0.002            # assumed; paper: not given (mean clearance + transfer line)
       expander_length_m: 0.082            # paper: length of expander 0.082 m
@@ -34,15 +35,17 @@ plant_simulator:
     regenerator:
       effectiveness: 0.98                 # paper: 0.98 (used by effectiveness_model constant)
       effectiveness_model: ntu            # constant | ntu (eps = NTU/(1+NTU), NTU = hA/(2 f n c_p))
-      film_conductance_w_per_k: 27.5087      # calibrated; matrix-gas hA (ntu model); paper: eps = 0.98 only
+      film_conductance_w_per_k: 21.9465      # calibrated; matrix-gas hA (ntu model); paper: eps = 0.98 only
       porosity: 0.6                       # assumed; paper: not given
       matrix_heat_capacity_j_per_k: 20.0  # assumed; paper: not given (only the per-cycle matrix swing uses it)
     cold_tip:
-      heat_capacity_j_per_k: 1.49874          # calibrated; paper: not given (issue hint: 2.6-3.5 J/K for C_E + C_M)
-      mount_heat_capacity_j_per_k: 1.06579    # calibrated; paper: not given; detector-mount node (0 = single node)
-      mount_conductance_w_per_k: 2.24425      # calibrated; paper: not given; tip node <-> mount node
+      heat_capacity_j_per_k: 1.49046          # calibrated; paper: not given (issue hint: 2.6-3.5 J/K for C_E + C_M)
+      mount_heat_capacity_j_per_k: 1.05866    # calibrated; paper: not given; detector-mount node (0 = single node)
+      mount_conductance_w_per_k: 2.27659      # calibrated; paper: not given; tip node <-> mount node
       h_w_per_m2_k: 50.481                # paper: 50.481 W/m^2 K
-      leak_area_m2: 0.000126784              # calibrated; nominal pi*d*L of the expander = 3.349e-03 m^2 (h*A_s 6.4 mW/K vs 169 mW/K)
+      leak_area_m2: 0.000126784           # linear model only (previous calibration); nominal pi*d*L of the expander = 3.349e-03 m^2
+      leak_model: radiation               # linear (paper eq 7: h*A_s*(T_ab - T_E)) | radiation (sigma*epsA*(T_ab^4 - T_E^4), vacuum dewar)
+      radiation_emissivity_area_m2: 0.00214962  # calibrated; emissivity x cold area; nominal: not given (pi*d*L = 3.349e-03 m^2 is the finger alone)
       ambient_k: 300.0                    # paper: 300 K
       initial_k: 300.0
     hot_tip:

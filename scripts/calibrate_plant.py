@@ -53,11 +53,21 @@ from cryocooler_ros.model import validation  # noqa: E402
 from cryocooler_ros.model.params import PlantParams  # noqa: E402
 from cryocooler_ros.model.steady_state import load_line_fold, steady_operating_point  # noqa: E402
 
-FREE = ("motor.coil_length_m", "cycle.compressor_bore_m", "cold_tip.leak_area_m2",
-        "regenerator.film_conductance_w_per_k", "cold_tip.heat_capacity_j_per_k", "motor.coil_resistance_ohm",
-        "cold_tip.mount_heat_capacity_j_per_k", "cold_tip.mount_conductance_w_per_k")
+LEAK_SHAPER = {"linear": "cold_tip.leak_area_m2", "radiation": "cold_tip.radiation_emissivity_area_m2"}
+"""The base-load shaper fitted for each ``cold_tip.leak_model`` (one of the four Table 1 shapers)."""
+
+
+def free_for(leak_model: str) -> tuple[str, ...]:
+    """The fitted plant parameters for a base-load model (the leak shaper replaces, never adds)."""
+    return ("motor.coil_length_m", "cycle.compressor_bore_m", LEAK_SHAPER[leak_model],
+            "regenerator.film_conductance_w_per_k", "cold_tip.heat_capacity_j_per_k", "motor.coil_resistance_ohm",
+            "cold_tip.mount_heat_capacity_j_per_k", "cold_tip.mount_conductance_w_per_k")
+
+
+FREE = free_for("radiation")
 BOUNDS = {"motor.coil_length_m": (5.0, 2000.0), "cycle.compressor_bore_m": (0.005, 0.2),
           "cycle.displacer_stroke_ratio": (0.05, 20.0), "cold_tip.leak_area_m2": (1e-5, 5e-3),
+          "cold_tip.radiation_emissivity_area_m2": (1e-5, 2e-2),
           "cold_tip.heat_capacity_j_per_k": (0.1, 100.0),
           "regenerator.film_conductance_w_per_k": (1.0, 1e4), "motor.coil_resistance_ohm": (1.0, 6.0),
           "cycle.phase_angle_deg": (20.0, 160.0), "cycle.compression_gap_m": (2e-4, 0.05),
@@ -181,14 +191,15 @@ def main(argv: list[str] | None = None) -> int:
     SCALE_T3_K = args.scale_t3
     base = PlantParams.defaults() if args.from_defaults else PlantParams.load(args.yaml)
     flat = base.to_dict()
-    lo = np.log([*(BOUNDS[k][0] for k in FREE), GAIN_BOUNDS[0]])
-    hi = np.log([*(BOUNDS[k][1] for k in FREE), GAIN_BOUNDS[1]])
+    free = free_for(base.cold_tip__leak_model)
+    lo = np.log([*(BOUNDS[k][0] for k in free), GAIN_BOUNDS[0]])
+    hi = np.log([*(BOUNDS[k][1] for k in free), GAIN_BOUNDS[1]])
     gain0 = args.gain if args.gain is not None else float(load_controller_params()[GAIN_KEY])
-    x0 = np.clip(np.log([*(flat[k] for k in FREE), gain0]), lo + 1e-9, hi - 1e-9)
+    x0 = np.clip(np.log([*(flat[k] for k in free), gain0]), lo + 1e-9, hi - 1e-9)
     t0 = time.perf_counter()
-    res = least_squares(residuals, x0, args=(base,), bounds=(lo, hi), diff_step=1e-4, max_nfev=args.max_nfev,
+    res = least_squares(residuals, x0, args=(base, free), bounds=(lo, hi), diff_step=1e-4, max_nfev=args.max_nfev,
                         xtol=1e-10, ftol=1e-10)
-    fitted = {k: float(math.exp(v)) for k, v in zip(FREE, res.x[:-1], strict=True)}
+    fitted = {k: float(math.exp(v)) for k, v in zip(free, res.x[:-1], strict=True)}
     gain = float(math.exp(res.x[-1]))
     p = PlantParams.from_dict({**flat, **fitted})
     print(f"least_squares: {res.message} nfev={res.nfev} cost={res.cost:.4g} ({time.perf_counter() - t0:.1f} s)")

@@ -137,3 +137,33 @@ def test_two_node_cold_finger_delays_the_diode_behind_the_tip():
     plant.advance(5.0, 2.2, 0.0)  # more current: the tip cools first, the mount and the diode follow
     t_e, _, t_s, t_m = plant.state
     assert t_e < t_m < t_s <= t0
+
+
+def test_radiation_base_load_is_stefan_boltzmann_and_vanishes_at_ambient():
+    from cryocooler_ros.model import coldtip
+    from cryocooler_ros.model.plant import base_load_w, undriven_tip_k
+
+    ea, t_a = 2.0e-3, 300.0
+    assert coldtip.radiation_leak_w(ea, t_a, t_a) == 0.0
+    expected = 5.670374419e-8 * ea * (t_a**4 - 150.0**4)
+    assert coldtip.radiation_leak_w(ea, t_a, 150.0) == pytest.approx(expected, rel=1e-12)
+    # nearly flat in T_E at 140-160 K, unlike a conductance: slope = 4 sigma eps A T^3
+    slope = (coldtip.radiation_leak_w(ea, t_a, 149.5) - coldtip.radiation_leak_w(ea, t_a, 150.5)) / 1.0
+    assert slope == pytest.approx(4 * 5.670374419e-8 * ea * 150.0**3, rel=1e-3)
+    rad = PARAMS.with_values(cold_tip__leak_model="radiation", cold_tip__radiation_emissivity_area_m2=ea)
+    lin = PARAMS.with_values(cold_tip__leak_model="linear")
+    assert base_load_w(rad, 150.0) == pytest.approx(expected, rel=1e-12)
+    g = lin.cold_tip__h_w_per_m2_k * lin.cold_tip__leak_area_m2
+    assert base_load_w(lin, 150.0) == pytest.approx(g * (lin.cold_tip__ambient_k - 150.0), rel=1e-12)
+    # the undriven tip (no refrigeration) balances a detector load with the base load alone
+    t_up = undriven_tip_k(rad, 0.5)
+    assert base_load_w(rad, t_up) == pytest.approx(-0.5, rel=1e-9)
+    assert undriven_tip_k(lin, 0.5) == pytest.approx(lin.cold_tip__ambient_k + 0.5 / g, rel=1e-12)
+
+
+@pytest.mark.parametrize("model", ["linear", "radiation"])
+def test_steady_state_balances_for_each_base_load_model(model):
+    p = PARAMS.with_values(cold_tip__leak_model=model)
+    op = steady_operating_point(p, 1.6, 0.2)
+    assert abs(op.load_w + op.leak_w - op.lift_w) <= 0.01 * op.lift_w
+    assert 2.0 < op.cold_tip_k < p.cold_tip__ambient_k

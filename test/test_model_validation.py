@@ -20,12 +20,13 @@ TABLE1_TOL_K = 0.35
 TABLE2_TOL_K = 0.1
 COOLDOWN_REL_TOL = 0.10
 #: Table 1 rows the calibrated model misses (documented in docs/plant_model.md); strict, so a fix shows up.
-_SHAPE = ("with the input-power bound (<= 15 W at the Table 1 points) and the fold constraint both active, the "
-          "NTU + gas-spring load line is too shallow between 1.48 and 1.55 A and too steep between 1.55 and 1.69 A "
-          "(residuals -0.40 / +0.88 / -0.53 K); see docs/plant_model.md")
-TABLE1_KNOWN_MISSES = {1.48: _SHAPE, 1.55: _SHAPE, 1.69: _SHAPE}
-#: Regression bound on the documented misses (K): the shipped calibration's worst row is 0.87 K.
-TABLE1_MISS_BOUND_K = 0.95
+_SHAPE = ("with the radiative base load, the input-power bound (<= 15 W at the Table 1 points) and the fold "
+          "constraint, the load line is still too shallow between 1.48 and 1.55 A and too steep between 1.55 and "
+          "1.69 A "
+          "(residuals -0.21 / +0.62 / -0.66 / +0.21 K); see docs/plant_model.md")
+TABLE1_KNOWN_MISSES = {1.55: _SHAPE, 1.69: _SHAPE}
+#: Regression bound on the documented misses (K): the shipped calibration's worst row is 0.66 K.
+TABLE1_MISS_BOUND_K = 0.75
 #: Plausibility bound on the electrical input at the Table 1 points (W), the calibration's constraint
 #: (scripts/calibrate_plant.py MAX_INPUT_POWER_W) plus the penalty's slack.
 MAX_INPUT_POWER_W = 15.05

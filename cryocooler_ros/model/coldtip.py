@@ -3,8 +3,16 @@
 Cold tip (eq 7, with the cold finger's and detector's effective heat capacity ``C_E`` in place of the helium's
 ``M_he C_phe``, which is far too small to give the measured time constants):
 
-``C_E dT_E/dt = Q_ab + h A_s (T_ab - T_E) - Q_lift``, where ``Q_lift`` is the net refrigeration (gross ideal-cycle
-refrigeration minus the regenerator loss).
+``C_E dT_E/dt = Q_ab + Q_bl(T_E) - Q_lift``, where ``Q_lift`` is the net refrigeration (gross ideal-cycle
+refrigeration minus the regenerator loss) and ``Q_bl`` the base load (``cold_tip.leak_model``):
+
+- ``linear`` (the paper's eq 7): ``Q_bl = h A_s (T_ab - T_E)`` with an effective area ``A_s``;
+- ``radiation``: ``Q_bl = sigma (eps A) (T_ab^4 - T_E^4)``, the thermal radiation from the 300 K dewar onto the cold
+  finger, cold tip and detector mount in vacuum (``eps A`` = ``cold_tip.radiation_emissivity_area_m2``, the
+  effective emissivity times the cold area, calibrated). A cryocooler on test sits in a vacuum dewar, where free
+  convection (the paper's ``h``) cannot act and radiation is the dominant parasitic; unlike a conductance it is
+  almost independent of the tip temperature at 140-160 K (``dQ/dT_E = -4 sigma eps A T_E^3``, a quarter of
+  ``Q_bl / T_E`` there), which is what shapes the load line's knee (docs/plant_model.md).
 
 Hot tip (eq 3, lumped with the motor and the compressor housing): ``C_H dT_C/dt = Q_rej - G_rej (T_C - T_ab)``,
 with ``Q_rej`` everything the machine dumps at the warm end (input power plus net lift).
@@ -26,12 +34,31 @@ with a single node; ``tau_m = 0`` means the diode reads it directly).
 
 from __future__ import annotations
 
-__all__ = ["cold_tip_rate_k_s", "hot_tip_rate_k_s", "leak_w", "link_w", "mount_node_rate_k_s", "mount_rate_k_s"]
+import math
+
+__all__ = ["STEFAN_BOLTZMANN_W_PER_M2_K4", "cold_tip_rate_k_s", "hot_tip_rate_k_s", "leak_w", "link_w",
+           "mount_node_rate_k_s", "mount_rate_k_s", "radiation_leak_w", "radiation_undriven_k"]
+
+#: Stefan-Boltzmann constant (W m^-2 K^-4, CODATA 2018).
+STEFAN_BOLTZMANN_W_PER_M2_K4 = 5.670374419e-8
 
 
 def leak_w(conductance_w_per_k: float, ambient_k: float, t_e_k: float) -> float:
     """Base load ``Q_bl = h A_s (T_ab - T_E)`` (W)."""
     return conductance_w_per_k * (ambient_k - t_e_k)
+
+
+def radiation_leak_w(emissivity_area_m2: float, ambient_k: float, t_e_k: float) -> float:
+    """Radiative base load ``Q_bl = sigma (eps A) (T_ab^4 - T_E^4)`` (W)."""
+    return STEFAN_BOLTZMANN_W_PER_M2_K4 * emissivity_area_m2 * (ambient_k**4 - t_e_k**4)
+
+
+def radiation_undriven_k(emissivity_area_m2: float, ambient_k: float, load_w: float) -> float:
+    """The tip temperature (K) at which the radiative base load balances a detector load with no refrigeration
+    (``T_ab`` itself for no load; infinite without radiative coupling)."""
+    if emissivity_area_m2 <= 0.0:
+        return math.inf if load_w > 0.0 else ambient_k
+    return (ambient_k**4 + load_w / (STEFAN_BOLTZMANN_W_PER_M2_K4 * emissivity_area_m2)) ** 0.25
 
 
 def cold_tip_rate_k_s(heat_capacity_j_per_k: float, load_w: float, leak: float, lift_w: float) -> float:

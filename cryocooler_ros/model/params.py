@@ -7,7 +7,6 @@ The values live in ``config/plant.yaml`` (node ``plant_simulator``). Values mark
 
 from __future__ import annotations
 
-import math
 import os
 from dataclasses import dataclass, fields, replace
 from typing import Any
@@ -78,6 +77,10 @@ PLANT_PARAMS: tuple[ParamSpec, ...] = (
        "W/(m^2 K)", 0.0, 1e4),
     _P("cold_tip.leak_area_m2", "float", 1.6e-4, "effective base-load area A_s (calibrated; nominal pi*d*L)",
        "m^2", 0.0, 10.0),
+    _P("cold_tip.leak_model", "str", "linear", "base load: linear = h A_s (T_ab - T_E) (paper eq 7); radiation = "
+       "sigma eps_A (T_ab^4 - T_E^4) (vacuum dewar)", "", choices=("linear", "radiation")),
+    _P("cold_tip.radiation_emissivity_area_m2", "float", 2.0e-3, "effective emissivity x cold area eps*A of the "
+       "radiative base load (radiation model; calibrated)", "m^2", 0.0, 1.0),
     _P("cold_tip.ambient_k", "float", 300.0, "ambient / base-load temperature T_ab (paper: 300 K)", "K", 1.0, 500.0),
     _P("cold_tip.initial_k", "float", 300.0, "cold-tip temperature at start", "K", 1.0, 500.0),
     # --- hot tip, eq 3 ---------------------------------------------------------------------------------------
@@ -109,11 +112,14 @@ PLANT_PARAMS: tuple[ParamSpec, ...] = (
 CALIBRATED: dict[str, float | None] = {
     "motor.coil_length_m": None,
     "cycle.compressor_bore_m": None,
-    "cycle.displacer_stroke_ratio": 1.0,
-    "cold_tip.leak_area_m2": math.pi * 0.013 * 0.082,
+    "cold_tip.radiation_emissivity_area_m2": None,
+    "regenerator.film_conductance_w_per_k": None,
     "cold_tip.heat_capacity_j_per_k": None,
     "motor.coil_resistance_ohm": None,
+    "cold_tip.mount_heat_capacity_j_per_k": None,
+    "cold_tip.mount_conductance_w_per_k": None,
 }
+"""(``cold_tip.leak_area_m2``, nominal ``pi d L`` = 3.349e-3 m^2, is the base-load shaper of the ``linear`` model.)"""
 
 
 def plant_section(path: str | os.PathLike[str]) -> dict[str, Any]:
@@ -174,6 +180,8 @@ class PlantParams:
     cold_tip__mount_conductance_w_per_k: float
     cold_tip__h_w_per_m2_k: float
     cold_tip__leak_area_m2: float
+    cold_tip__leak_model: str
+    cold_tip__radiation_emissivity_area_m2: float
     cold_tip__ambient_k: float
     cold_tip__initial_k: float
     hot_tip__rejection_conductance_w_per_k: float

@@ -24,8 +24,8 @@ from ..errors import RangeError
 from . import coldtip, cycle, motor, regenerator
 from .params import PlantParams
 
-__all__ = ["CycleHistory", "OperatingPoint", "Plant", "check_inputs", "cooldown_solve_ivp", "max_substep_s",
-           "operating_point"]
+__all__ = ["CycleHistory", "OperatingPoint", "Plant", "base_load_w", "check_inputs", "cooldown_solve_ivp",
+           "max_substep_s", "operating_point", "undriven_tip_k"]
 
 _MIN_K = 1.0
 #: Largest fast-path sub-step as a fraction of the fastest slow-state time constant (see :func:`max_substep_s`).
@@ -65,8 +65,23 @@ class OperatingPoint:
         return self.load_w + self.leak_w - self.lift_w
 
 
-def _conductance(p: PlantParams) -> float:
-    return p.cold_tip__h_w_per_m2_k * p.cold_tip__leak_area_m2
+def base_load_w(p: PlantParams, t_e_k: float) -> float:
+    """The base load ``Q_bl`` (W) on the tip at ``t_e_k``: ``cold_tip.leak_model`` linear (``h A_s (T_ab - T_E)``,
+    the paper's eq 7) or radiation (``sigma eps A (T_ab^4 - T_E^4)``); see :mod:`.coldtip`."""
+    if p.cold_tip__leak_model == "radiation":
+        return coldtip.radiation_leak_w(p.cold_tip__radiation_emissivity_area_m2, p.cold_tip__ambient_k, t_e_k)
+    return coldtip.leak_w(p.cold_tip__h_w_per_m2_k * p.cold_tip__leak_area_m2, p.cold_tip__ambient_k, t_e_k)
+
+
+def undriven_tip_k(p: PlantParams, load_w: float) -> float:
+    """The tip temperature (K) with no refrigeration: where the base load balances ``load_w`` (ambient for none)."""
+    t_a = p.cold_tip__ambient_k
+    if p.cold_tip__leak_model == "radiation":
+        return coldtip.radiation_undriven_k(p.cold_tip__radiation_emissivity_area_m2, t_a, load_w)
+    conductance = p.cold_tip__h_w_per_m2_k * p.cold_tip__leak_area_m2
+    if conductance <= 0.0:
+        return math.inf if load_w > 0.0 else t_a
+    return t_a + load_w / conductance
 
 
 def regen_ineffectiveness(p: PlantParams, shuttle_mol: float) -> float:
@@ -109,7 +124,7 @@ def operating_point(p: PlantParams, current_a: float, load_w: float, t_e_k: floa
         mean_pressure_pa=gc.mean_pressure_pa, pressure_swing_pa=2.0 * gc.pressure_amp_pa_per_m * x,
         swept_volume_m3=2.0 * g.area_c_m2 * x, cycle_work_j=gc.work_j_per_m2 * x * x,
         net_cycle_work_j=(gc.work_j_per_m2 - gc.lift_j_per_m2) * x * x, gross_lift_w=gross, regen_loss_w=loss,
-        lift_w=lift, leak_w=coldtip.leak_w(_conductance(p), p.cold_tip__ambient_k, t_e_k), input_power_w=p_in,
+        lift_w=lift, leak_w=base_load_w(p, t_e_k), input_power_w=p_in,
         copper_loss_w=0.5 * current_a**2 * p.motor__coil_resistance_ohm, rejected_heat_w=rej,
         regen_matrix_hot_k=rx.matrix_hot_k, regen_matrix_cold_k=rx.matrix_cold_k,
     )
@@ -147,7 +162,7 @@ def rates(p: PlantParams, g: cycle.Geometry, state: State, current_a: float, loa
     t_e, t_c, t_s, t_m = state
     t_e = max(t_e, _MIN_K)
     _, _, lift, _, _, rej, _, _ = _core(p, g, current_a, t_e, t_c)
-    leak = coldtip.leak_w(_conductance(p), p.cold_tip__ambient_k, t_e)
+    leak = base_load_w(p, t_e)
     if _two_node(p):
         link = coldtip.link_w(p.cold_tip__mount_conductance_w_per_k, t_m, t_e)
         d_e = coldtip.cold_tip_rate_k_s(p.cold_tip__heat_capacity_j_per_k, link, leak, lift)

@@ -10,7 +10,15 @@ from scipy.optimize import brentq
 from ..errors import RangeError
 from . import cycle
 from .params import PlantParams
-from .plant import OperatingPoint, _core, check_inputs, operating_point, regen_ineffectiveness
+from .plant import (
+    OperatingPoint,
+    _core,
+    base_load_w,
+    check_inputs,
+    operating_point,
+    regen_ineffectiveness,
+    undriven_tip_k,
+)
 
 __all__ = ["current_for_cold_tip", "hot_tip_for", "load_line_fold", "steady_operating_point", "steady_state"]
 
@@ -34,7 +42,7 @@ def hot_tip_for(p: PlantParams, g: cycle.Geometry, current_a: float, t_e_k: floa
 def _imbalance(p: PlantParams, g: cycle.Geometry, current_a: float, load_w: float, t_e: float) -> float:
     t_c = hot_tip_for(p, g, current_a, t_e)
     lift = _core(p, g, current_a, t_e, t_c)[2]
-    return load_w + p.cold_tip__h_w_per_m2_k * p.cold_tip__leak_area_m2 * (p.cold_tip__ambient_k - t_e) - lift
+    return load_w + base_load_w(p, t_e) - lift
 
 
 def steady_operating_point(p: PlantParams, current_a: float, load_w: float = 0.0) -> OperatingPoint:
@@ -114,7 +122,7 @@ def _stroke_for_lift(p: PlantParams, gc: cycle.GasCoefficients, t_c: float, t_e:
 def current_for_cold_tip(p: PlantParams, cold_tip_k: float, load_w: float = 0.0,
                          g: cycle.Geometry | None = None) -> float:
     """The inverse load line: the coil current (A) whose steady state at ``load_w`` has the cold tip at
-    ``cold_tip_k`` (below the undriven tip ``T_ab + Q_ab / (h A_s)``).
+    ``cold_tip_k`` (below the undriven tip, where the base load alone balances ``load_w``).
 
     For a given ``T_E`` the cold-tip balance is a quadratic in the stroke (gross lift ``a X^2`` minus the
     regenerator loss ``b X`` equals load plus leak); eq 1 then gives the current for that stroke. The hot tip is
@@ -123,10 +131,9 @@ def current_for_cold_tip(p: PlantParams, cold_tip_k: float, load_w: float = 0.0,
     """
     g = cycle.geometry(p) if g is None else g
     t_a = p.cold_tip__ambient_k
-    conductance = p.cold_tip__h_w_per_m2_k * p.cold_tip__leak_area_m2
-    need = load_w + conductance * (t_a - cold_tip_k) if math.isfinite(cold_tip_k) else math.nan
+    need = load_w + base_load_w(p, cold_tip_k) if math.isfinite(cold_tip_k) else math.nan
     if not cold_tip_k >= _T_LOW_K or not need > 0.0:
-        t_top = t_a + load_w / conductance if conductance > 0.0 else math.inf
+        t_top = undriven_tip_k(p, load_w)
         raise RangeError(f"cold_tip_k: {cold_tip_k!r} is outside [{_T_LOW_K:g}, {t_top:g}) K (the tip with no drive)")
     w = g.omega_rad_s
     force_per_a = p.motor__coil_length_m * p.motor__flux_density_t

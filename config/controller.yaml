@@ -10,11 +10,11 @@ controller:
     setpoint_filter:
       a: 0.98                     # eq 13, per sample
     drive:
-      gain_a_per_unit: 0.055      # A per drive unit (55 mA of coil-current amplitude); docs/controller.md
+      gain_a_per_unit: 0.075      # A per drive unit (75 mA of coil-current amplitude); docs/controller.md
       current_min_a: 0.0          # A
       current_max_a: 2.2          # A, drive limit (holding 141 K needs about 1.78 A)
     antiwindup:
-      strategy: back_calculation  # none | back_calculation | conditional
+      strategy: conditional       # none | back_calculation | conditional (docs/controller.md: why not back-calc.)
       tracking_time_s: 10.0       # s, back-calculation tracking time constant
     sensor:
       min_k: 1.4                  # K, samples outside [min_k, max_k] are invalid

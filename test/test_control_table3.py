@@ -62,7 +62,13 @@ def test_1dof_kp7_5_overshoots_little(rows):
     assert value(rows, "1dof_kp7.5", "setpoint", "overshoot_k") < 0.3
 
 
-@pytest.mark.xfail(strict=True, reason="issue 4 target missed: on the jointly calibrated plant the 1-DOF Kp 15 "
-                   "set-point response does not overshoot (paper 3.4 K); see docs/controller.md")
+def test_1dof_kp15_overshoots_at_least_as_much_as_kp7_5(rows):
+    """The direction of the paper's trend (Kp 15 overshoots more); its size is the xfail below."""
+    assert value(rows, "1dof_kp15", "setpoint", "overshoot_k") >= value(rows, "1dof_kp7.5", "setpoint", "overshoot_k")
+
+
+@pytest.mark.xfail(strict=True, reason="issue 4 target missed: with the paper's gains the -10 K step saturates the "
+                   "drive in both 1-DOF cases; no case-independent integrator behaviour or lag gives Kp 15 3.4 K while "
+                   "Kp 7.5 stays < 0.3 K on the calibrated plant (model ~0.1 K); see docs/controller.md")
 def test_1dof_kp15_overshoots_clearly(rows):
     assert value(rows, "1dof_kp15", "setpoint", "overshoot_k") == pytest.approx(3.4, abs=1.0)

@@ -53,3 +53,18 @@ tctm_gateway:
       sensor:
         persistence: 3  # Consecutive violations of check sensor before it trips [evaluations]
         action: "safe"  # What check sensor does when it trips
+      frozen:
+        enabled: true  # Frozen-reading check on (reading inside the stability band repeats exactly): the readout has noise (20 uV rms at 16 bit), so a live reading never repeats exactly for long; set false for a noise-free plant (sensor.noise_enabled false)
+        persistence: 30  # Consecutive repeats of the previous valid reading before check frozen trips (18 s at 0.6 s) [repeated samples]
+        action: "safe"  # What check frozen does when it trips
+      drift:
+        # Steady-state load line of the calibrated plant (config/plant.yaml; model.steady_state.current_for_cold_tip)
+        load_line_k: [135.0, 137.5, 140.0, 142.5, 145.0, 147.5, 150.0, 152.5, 155.0, 157.5, 160.0]  # Load-line temperatures (increasing) [K]
+        load_line_a: [2.1381, 1.9393, 1.8168, 1.7307, 1.6661, 1.6157, 1.5753, 1.5424, 1.5151, 1.4922, 1.4728]  # Drive current that holds each temperature without load [A]
+        load_line_a_per_w: [1.744, 1.295, 1.123, 1.028, 0.966, 0.924, 0.892, 0.869, 0.851, 0.837, 0.826]  # Extra drive current per watt of heat load [A/W]
+        window_s: 24.0  # Averaging window of the drive current's load-line residual [s]
+        tolerance_a: 0.01  # Largest plausible mean difference between drive current and load-line current [A]
+        settle_s: 120.0  # Wait after a mode change or a change of the heat load (plant not at equilibrium) [s]
+        max_setpoint_rate_k_per_s: 0.002  # Wait while the filtered set-point moves faster than this [K/s]
+        persistence: 3  # Consecutive violations of check drift before it trips [controller samples]
+        action: "event"  # What check drift does when it trips

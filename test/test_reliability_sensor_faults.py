@@ -8,7 +8,8 @@ graph (plant, controller, gateway) gets the fault at run time through ``SetParam
 What must hold (the fault matrix, docs/faults.md): invalid samples never reach the integrator (controller state
 finite, the held measurement unchanged), the current command never leaves the drive limits, a dropout makes the
 controller stale and apply its configured stale output, the gateway's health check trips within its persistence
-(event on ``/cryocooler/events``, health in housekeeping) and the recovery is reported.
+(event on ``/cryocooler/events``, health in housekeeping) and the recovery is reported; a stuck reading trips
+``frozen`` and a slow drift trips ``drift`` during the fault.
 """
 
 from __future__ import annotations
@@ -184,14 +185,29 @@ def test_noise_burst_trips_stability_and_recovers(runs):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="gap: no health check detects a frozen (stuck) or slowly drifting reading of "
-                   "the single diode: the sample stays valid and in band (tctm/health.py has no rate-of-change / "
-                   "frozen-value / plausibility check)")
 @pytest.mark.parametrize("kind", ("stuck", "drift"))
 def test_stuck_and_drift_are_detected_during_the_fault(runs, kind):
+    """stuck: ``frozen`` (the noisy reading repeats exactly) trips after its persistence of repeats, action SAFE;
+    drift: ``drift`` (drive current off the load line of the reading) trips during the fault, action event."""
     r = runs[kind]
-    detected = [t for t, n, _, _ in r.events if n == "LIMIT_VIOLATED" and r.start_s <= t < r.end_s]
-    assert detected
+    check = {"stuck": "frozen", "drift": "drift"}[kind]
+    n = GW[f"health.{check}.persistence"]
+    # no false trip of the new checks before the fault (the loop has been closed since ~2 s)
+    assert not [t for c in ("frozen", "drift") for t in r.limit_events("LIMIT_VIOLATED", c) if t < r.start_s]
+    trips = [t for t in r.limit_events("LIMIT_VIOLATED", check) if r.start_s <= t < r.end_s]
+    assert trips, [e[:2] for e in r.events]
+    if kind == "stuck":  # the first stuck sample already repeats the last live one: n repeats, one per sample
+        assert trips[0] <= r.start_s + n * SENSOR_PERIOD_S + 1e-6, trips[0]
+        safe = [t for t, name, _, _ in r.events if name == "SAFE_ENTERED"]
+        assert GW["health.frozen.action"] == "safe" and safe and safe[0] == pytest.approx(trips[0])
+        hk = _hk_at(r, trips[0] + 1.0, r.end_s)  # frozen is not monitored in SAFE: cleared there, the cause stays
+        assert hk and all(h["mode"] == "SAFE" and h["health"] == "ERROR" and h["safe_cause"] == "frozen" for h in hk)
+    else:  # a full window after the drive has left the line, then n violating current samples
+        assert trips[0] >= r.start_s + (n - 1) * CTRL["sample_period_s"] - 1e-6, trips[0]
+        assert GW["health.drift.action"] == "event"
+        hk = _hk_at(r, trips[0] + 1.0, r.end_s)
+        assert hk and all(h["mode"] == "IMAGING" and h["health"] == "WARN" for h in hk)
+        assert all("drift" in str(h["tripped_checks"]) for h in hk)
 
 
 # -- (2) run-time injection through SetParameters on a real-time graph ----------------------------------------------
@@ -252,7 +268,7 @@ def test_runtime_injection_via_set_parameters(realtime_graph):
         detect_s = time.monotonic() - t0
         n_ctrl = len(ctrl)
         assert c.spin_until(lambda: parse_state(hk[-1])["mode"] == "SAFE", 5.0)
-        c.spin_for(2.0)
+        c.spin_for(3.0)  # at least two controller periods (1.2 s)
         mid = parse_state(ctrl[-1])
         assert mid["rejected_samples"] > before["rejected_samples"]
         # once the fault is seen, no NaN reaches the controller: its last valid measurement stays frozen

@@ -46,7 +46,7 @@ from ..tctm.dictionary import load_dictionary
 from ..tctm.gateway_core import GatewayCore
 from ..tctm.params import GATEWAY_PARAMS
 from ..tctm.script import ScriptRunner, load_script
-from .common import KELVIN_OFFSET, LOCKSTEP_SPEC, TOPICS, parse_state, state_message
+from .common import KELVIN_OFFSET, LOCKSTEP_SPEC, TOPICS, parse_state, scalar_bytes, state_message
 
 NAME = "tctm_gateway"
 
@@ -104,9 +104,10 @@ class TcTmGatewayNode(Node):
         self._states: dict[str, tuple[float, dict[str, Any]]] = {}  # latest full state per component
         self._failure: dict[str, str] = {}
         self.lock.subscription(Temperature, TOPICS["temperature"], self.temperature_callback)
-        self.lock.subscription(DiagnosticStatus, TOPICS["controller_state"], self.controller_callback)
-        self.lock.subscription(DiagnosticStatus, TOPICS["plant_state"], self.plant_callback)
-        self.lock.subscription(DiagnosticStatus, TOPICS["load_state"], self.load_callback)
+        # raw: parse_state reads the serialised states directly (no KeyValue objects)
+        self.lock.subscription(DiagnosticStatus, TOPICS["controller_state"], self.controller_callback, raw=True)
+        self.lock.subscription(DiagnosticStatus, TOPICS["plant_state"], self.plant_callback, raw=True)
+        self.lock.subscription(DiagnosticStatus, TOPICS["load_state"], self.load_callback, raw=True)
         self.diag_pub = self.lock.publisher(DiagnosticArray, TOPICS["diagnostics"])
         self.hk_pub = self.lock.publisher(DiagnosticStatus, "/cryocooler/tm/housekeeping")
         self.event_pub = self.create_publisher(DiagnosticStatus, TOPICS["events"], EVENTS)
@@ -287,22 +288,27 @@ class TcTmGatewayNode(Node):
         plant = self._states.get("plant_simulator", (0.0, {}))[1]
         for key in ("rejected_current_inputs", "rejected_load_inputs"):  # hostile inputs the plant refused
             packet[f"plant_{key}"] = int(plant.get(key, 0) or 0)
+        stamp = self.lock.stamp()
+        # Telemetry nobody in the loop reads: built and published just after the lock-step ack (counted all the
+        # same), so it overlaps with the next step.
+        self.lock.after_ack(lambda: self._publish_housekeeping(packet, stamp), announce=(self.diag_pub, self.hk_pub))
+        self._after_change()
+
+    def _publish_housekeeping(self, packet: dict[str, Any], stamp: Any) -> None:
         level = _HEALTH.get(packet["health"], DiagnosticStatus.WARN)
         status = state_message("cryocooler/housekeeping", {k: ("" if v is None else v) for k, v in packet.items()},
                                level, f"mode {packet['mode']}")
         status.hardware_id = "stirling_cryocooler"
         array = DiagnosticArray(status=[status])
-        array.header.stamp = self.lock.stamp()
-        # Telemetry nobody in the loop reads: published just after the lock-step ack (counted all the same).
-        self.lock.publish_after_ack(self.diag_pub, array)
-        self.lock.publish_after_ack(self.hk_pub, status)
+        array.header.stamp = stamp
+        self.diag_pub.publish(array)
+        self.hk_pub.publish(status)
         for ch, msg_type in TYPED_CHANNELS.items():
             v = packet.get(ch)
             if v is None:
                 v = math.nan if msg_type is Float64 else (0 if msg_type is UInt64 else ("" if msg_type is String
                                                                                          else False))
-            self.lock.publish_after_ack(self.typed[ch], msg_type(data=v))
-        self._after_change()
+            self.typed[ch].publish(scalar_bytes(msg_type, v))
 
     def _components(self, t_s: float) -> str:
         stale = self.params["components.stale_s"]

@@ -168,7 +168,8 @@ class GatewayCore:
         if invalid:
             self.tm_invalid += 1
         sample = Sample(t, temp, self.latest["filtered_setpoint_k"] if "filtered_setpoint_k" in telemetry else None,
-                        self.latest["current_a"] if "current_a" in telemetry else None, saturated, reported)
+                        self.latest["current_a"] if "current_a" in telemetry else None, saturated, reported,
+                        self.latest["load_w"] if "load_w" in telemetry else None)
         if reported:
             self._update_band(t, temp)
         self._handle_health(self.health.on_sample(sample, self.mode, self.settings, self._active_setpoint()))

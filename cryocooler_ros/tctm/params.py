@@ -21,15 +21,23 @@ __all__ = ["ACTIONS", "CHECKS", "GATEWAY_PARAMS", "NODE_NAME", "load_gateway_par
 
 NODE_NAME = "tctm_gateway"
 ACTIONS: tuple[str, ...] = ("event", "safe")
-CHECKS: tuple[str, ...] = ("cold_tip_high", "cold_tip_low", "stability", "sensor", "saturation", "stall")
+CHECKS: tuple[str, ...] = ("cold_tip_high", "cold_tip_low", "stability", "sensor", "saturation", "stall", "frozen",
+                           "drift")
 _ACTION_DEFAULT = {"cold_tip_high": "event", "cold_tip_low": "safe", "stability": "event", "sensor": "safe",
-                   "saturation": "event", "stall": "event"}
+                   "saturation": "event", "stall": "event", "frozen": "safe", "drift": "event"}
 _PERSISTENCE_DEFAULT = {"cold_tip_high": 5, "cold_tip_low": 5, "stability": 10, "sensor": 3, "saturation": 1,
-                        "stall": 2}
+                        "stall": 2, "frozen": 30, "drift": 3}
 DRIVE_MAX_A = 2.2
 """Highest drive current any gateway setting may ask for (A): the controller's ``drive.current_max_a`` in
 ``config/controller.yaml``, so that every accepted current reaches the drive (a test keeps them equal)."""
-_PERSISTENCE_UNIT = {"stall": "windows", "sensor": "evaluations"}
+_PERSISTENCE_UNIT = {"stall": "windows", "sensor": "evaluations", "frozen": "repeated samples",
+                     "drift": "controller samples"}
+# Steady-state load line of the calibrated plant (config/plant.yaml; cryocooler_ros.model.steady_state
+# current_for_cold_tip): drive current that holds the cold tip at each temperature without load, and the extra
+# current per watt of heat load there. test/test_tctm_health.py keeps it equal to the plant's.
+_LOAD_LINE_K = [135.0, 137.5, 140.0, 142.5, 145.0, 147.5, 150.0, 152.5, 155.0, 157.5, 160.0]
+_LOAD_LINE_A = [2.1381, 1.9393, 1.8168, 1.7307, 1.6661, 1.6157, 1.5753, 1.5424, 1.5151, 1.4922, 1.4728]
+_LOAD_LINE_A_PER_W = [1.744, 1.295, 1.123, 1.028, 0.966, 0.924, 0.892, 0.869, 0.851, 0.837, 0.826]
 
 _TC_INITIAL: tuple[ParamSpec, ...] = (
     ParamSpec("setpoint_k", "float", 140.0, "Initial imaging set-point (TC setpoint_k)", "K", 120.0, 200.0),
@@ -79,6 +87,23 @@ _STATIC: tuple[ParamSpec, ...] = (
               0.0, DRIVE_MAX_A),
     ParamSpec("health.stall.window_s", "float", 120.0, "Length of one stall-check window in COOLDOWN", "s", 1.0,
               3600.0),
+    ParamSpec("health.frozen.enabled", "bool", True, "Frozen-reading check on: the readout has noise (DT-670 with "
+              "20 uV rms at 16 bit), so a live reading never repeats exactly for long; set false for a noise-free "
+              "plant (sensor.noise_enabled false), whose settled quantised reading repeats legitimately"),
+    ParamSpec("health.drift.load_line_k", "float_array", _LOAD_LINE_K, "Load-line table: cold-tip temperatures "
+              "(increasing)", "K", 1.4, 500.0),
+    ParamSpec("health.drift.load_line_a", "float_array", _LOAD_LINE_A, "Load-line table: drive current that holds "
+              "each temperature without load", "A", 0.0, 10.0),
+    ParamSpec("health.drift.load_line_a_per_w", "float_array", _LOAD_LINE_A_PER_W, "Load-line table: extra drive "
+              "current per watt of heat load at each temperature", "A/W", 0.0, 100.0),
+    ParamSpec("health.drift.window_s", "float", 24.0, "Averaging window of the drive current's load-line residual",
+              "s", 1.0, 600.0),
+    ParamSpec("health.drift.tolerance_a", "float", 0.01, "Largest plausible mean difference between the drive "
+              "current and the load-line current for the reading and the load", "A", 0.0001, 1.0),
+    ParamSpec("health.drift.settle_s", "float", 120.0, "The drift check waits this long after a mode change or a "
+              "change of the heat load (the plant is not at equilibrium before)", "s", 0.0, 3600.0),
+    ParamSpec("health.drift.max_setpoint_rate_k_per_s", "float", 0.002, "The drift check waits while the "
+              "filtered set-point moves faster than this", "K/s", 0.0, 10.0),
     *(ParamSpec(f"health.{c}.persistence", "int", _PERSISTENCE_DEFAULT[c],
                 f"Consecutive violations of check {c} before it trips", _PERSISTENCE_UNIT.get(c, "samples"), 1, 10000)
       for c in CHECKS),

@@ -19,6 +19,7 @@ plant_simulator:
       frequency_hz: 50.0                  # paper: 50 Hz operating cycle
       max_current_a: 3.0                  # accepted coil-current amplitude range [0, max]
       max_load_w: 10.0                    # accepted detector-load range [0, max]
+      max_stroke_m: 0.0018                # over-stroke protection: stroke amplitude limit, 90 % of the 2 mm compression gap
     cycle:
       charge_pressure_pa: 2.0e+06         # paper: operating pressure 20 bar
       charge_temperature_k: 300.0         # paper: cycle starts at room temperature 300 K

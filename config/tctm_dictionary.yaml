@@ -114,7 +114,7 @@ telecommands:
     modes: *all_modes
     target: controller
     parameter: current_a
-    description: Drive current in OPEN_LOOP (paper 1.55 A gives 151 K).
+    description: Drive current in OPEN_LOOP (paper 1.55 A gives 151 K); refused if its piston stroke at the present operating point would exceed limits.max_stroke_m.
   # ---- load injector ------------------------------------------------------------------------------------------
   - name: base_load_w
     type: float

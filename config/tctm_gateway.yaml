@@ -26,6 +26,8 @@ tctm_gateway:
     safe:
       current_a: 1.0  # Reduced open-loop drive in SAFE [A]
       exit_mode: "OFF"  # Mode clear_safe goes to
+    limits:
+      max_stroke_m: 0.0018  # Over-stroke limit: a TC open_loop_current_a whose stroke at the present operating point would exceed this is refused (= plant drive.max_stroke_m) [m]
     sensor:
       min_k: 1.4  # Lowest plausible cold-tip reading (DT-670 range) [K]
       max_k: 500.0  # Highest plausible cold-tip reading (DT-670 range) [K]

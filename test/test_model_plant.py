@@ -180,3 +180,41 @@ def test_params_file_refuses_unknown_and_missing_keys(tmp_path):
 def test_every_spec_is_a_dataclass_field_and_round_trips():
     assert set(PARAMS.to_dict()) == {s.name for s in PLANT_PARAMS}
     assert PlantParams.from_dict(PARAMS.to_dict()) == PARAMS
+
+
+def test_over_stroke_protection_lowers_the_drive_current_to_the_stroke_limit():
+    """The drive's over-stroke protection: a command whose stroke would exceed ``drive.max_stroke_m`` is applied
+    lowered so that the stroke sits at the limit (flagged); below the limit the command is applied unchanged."""
+    import dataclasses
+
+    from cryocooler_ros.model.params import PlantParams
+    from cryocooler_ros.model.plant import Plant
+
+    p = PlantParams.load()
+    free = Plant(p, initial_cold_tip_k=140.0)
+    free.advance(0.6, 2.0, 0.0)
+    stroke_per_a = free.telemetry()["stroke_m"] / 2.0
+    limit = 0.75 * 2.0 * stroke_per_a  # 2 A would exceed it by a third, 1 A stays below
+    lp = dataclasses.replace(p, drive__max_stroke_m=limit)
+    plant = Plant(lp, initial_cold_tip_k=140.0)
+    plant.advance(0.6, 2.0, 0.0)
+    tm = plant.telemetry()
+    assert tm["stroke_limited"] == 1.0 and tm["commanded_current_a"] == 2.0
+    assert tm["current_a"] < 2.0
+    assert tm["stroke_m"] == pytest.approx(limit, rel=1e-9)  # at the limit, at every evaluated state
+    # a lower drive means less lift: the limited plant ends warmer than the free one
+    assert tm["cold_tip_k"] > free.telemetry()["cold_tip_k"]
+    plant.advance(0.6, 1.0, 0.0)
+    tm = plant.telemetry()
+    assert tm["stroke_limited"] == 0.0 and tm["current_a"] == 1.0 == tm["commanded_current_a"]
+    assert tm["stroke_m"] < limit
+
+
+def test_stroke_limit_of_the_gateway_matches_the_plant():
+    from cryocooler_ros.config import config_path, load_node_params
+    from cryocooler_ros.model.params import PLANT_PARAMS
+    from cryocooler_ros.tctm.params import GATEWAY_PARAMS
+
+    plant = load_node_params(config_path("plant.yaml"), "plant_simulator", PLANT_PARAMS)
+    gateway = load_node_params(config_path("tctm_gateway.yaml"), "tctm_gateway", GATEWAY_PARAMS)
+    assert gateway["limits.max_stroke_m"] == plant["drive.max_stroke_m"]

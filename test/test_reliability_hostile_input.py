@@ -26,6 +26,9 @@ BAD_CURRENTS = (-1.0, math.nan, math.inf, -math.inf, 1e9, MAX_CURRENT_A * 1.0001
 BAD_LOADS = (math.nan, -0.5, 1e9, math.inf, -math.inf, MAX_LOAD_W * 1.0001)
 GOOD_CURRENT_A = 1.5
 GOOD_LOAD_W = 0.2
+# A lower over-stroke limit than shipped (plant and gateway alike), so that a current inside the drive's range
+# reaches it at 145 K (about 0.6 mm/A there); GOOD_CURRENT_A stays well below it.
+MAX_STROKE_M = 1.0e-3
 
 
 @pytest.fixture(scope="module")
@@ -35,8 +38,9 @@ def graph(tmp_path_factory: pytest.TempPathFactory):
 
     children = [
         Child("plant_simulator", "plant_simulator", [config_path("plant.yaml")],
-              {"lockstep": False, "sim.initial_cold_tip_k": 145.0}),
-        Child("tctm_gateway", "tctm_gateway", [config_path("tctm_gateway.yaml")], {"lockstep": False}),
+              {"lockstep": False, "sim.initial_cold_tip_k": 145.0, "drive.max_stroke_m": MAX_STROKE_M}),
+        Child("tctm_gateway", "tctm_gateway", [config_path("tctm_gateway.yaml")],
+              {"lockstep": False, "limits.max_stroke_m": MAX_STROKE_M}),
     ]
     sup = Supervisor(children, tmp_path_factory.mktemp("hostile_logs"))
     sup.start_all()
@@ -137,3 +141,36 @@ def test_burst_of_200_tcs_counters_exact(graph):
     assert p["imaging_setpoint_k"] == pytest.approx(last_ok["setpoint_k"])
     assert p["kp"] == pytest.approx(last_ok["kp"])
     assert p["last_tc"] == "kp" and p["last_tc_accepted"] is False
+
+
+def test_over_stroke_protection_in_the_drive_and_on_telecommands(graph):
+    """A current command inside the drive's range but beyond the stroke limit is lowered by the drive (flagged in
+    the plant state); a TC open_loop_current_a that would exceed the stroke limit is refused and changes nothing."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    c = graph
+    states = c.subscribe(DiagnosticStatus, TOPICS["plant_state"])
+    hk = c.subscribe(DiagnosticStatus, "/cryocooler/tm/housekeeping")
+    _publish_all(c, TOPICS["current_cmd"], [MAX_CURRENT_A])
+    assert c.spin_until(lambda: len(states) >= 1 and parse_state(states[-1])["commanded_current_a"] == MAX_CURRENT_A,
+                        10.0)
+    c.spin_for(1.5)
+    s = parse_state(states[-1])
+    assert s["stroke_limited"] is True
+    assert s["current_a"] < MAX_CURRENT_A
+    assert s["stroke_m"] <= MAX_STROKE_M * (1 + 1e-6), s["stroke_m"]
+    per_amp = s["stroke_m"] / s["current_a"]
+    # the gateway: refuse a current whose stroke at this operating point exceeds the limit, accept one below it
+    assert c.spin_until(lambda: len(hk) >= 2, 10.0)
+    h0 = parse_state(hk[-1])
+    too_much, fine = 1.05 * MAX_STROKE_M / per_amp, 0.8 * MAX_STROKE_M / per_amp
+    assert too_much <= 2.2 and fine >= 0.0
+    bad = c.set_parameters("tctm_gateway", {"open_loop_current_a": round(too_much, 3)})[0]
+    assert not bad.successful and "stroke" in bad.reason, bad.reason
+    ok = c.set_parameters("tctm_gateway", {"open_loop_current_a": round(fine, 3)})[0]
+    assert ok.successful, ok.reason
+    want = (h0["tc_accepted"] + 1, h0["tc_rejected"] + 1)
+    assert c.spin_until(lambda: (parse_state(hk[-1])["tc_accepted"], parse_state(hk[-1])["tc_rejected"]) == want,
+                        10.0), parse_state(hk[-1])
+    _publish_all(c, TOPICS["current_cmd"], [GOOD_CURRENT_A])
+    assert c.spin_until(lambda: parse_state(states[-1])["stroke_limited"] is False, 10.0)

@@ -337,3 +337,19 @@ def test_bad_params_file_refused_naming_key(tmp_path):
     f.write_text(text.replace("kp: 1000.0", "kpp: 10.0"))
     with pytest.raises(ConfigError, match="kpp"):
         load_gateway_params(f)
+
+
+def test_open_loop_current_beyond_the_stroke_limit_is_refused_and_changes_nothing():
+    """Over-stroke protection on the uplink: the predicted stroke is the plant's stroke per ampere at the present
+    operating point times the commanded current."""
+    g = core(**{"limits.max_stroke_m": 1.2e-3})
+    before = g.settings["open_loop_current_a"]
+    assert g.predicted_stroke_m(2.0) is None  # no driven stroke reported yet: nothing to predict, accepted
+    g.on_sample(1.0, {"cold_tip_k": 145.0, "stroke_m": 1.0e-3, "drive_current_a": 1.6})  # 0.625 mm/A
+    assert g.predicted_stroke_m(2.0) == pytest.approx(1.25e-3)
+    n_rej = g.dispatcher.rejected
+    res = g.submit_tc("open_loop_current_a", 2.0)
+    assert not res.accepted and res.code == "OUT_OF_RANGE" and "stroke" in res.reason and "1.250 mm" in res.reason
+    assert g.settings["open_loop_current_a"] == before and g.dispatcher.rejected == n_rej + 1
+    res = g.submit_tc("open_loop_current_a", 1.9)  # 1.1875 mm: inside
+    assert res.accepted and g.settings["open_loop_current_a"] == 1.9

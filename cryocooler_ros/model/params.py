@@ -35,6 +35,9 @@ PLANT_PARAMS: tuple[ParamSpec, ...] = (
     _P("drive.frequency_hz", "float", 50.0, "AC drive frequency (paper: 50 Hz)", "Hz", 1.0, 500.0, read_only=True),
     _P("drive.max_current_a", "float", 3.0, "largest accepted coil-current amplitude", "A", 0.1, 20.0),
     _P("drive.max_load_w", "float", 10.0, "largest accepted detector load", "W", 0.0, 1000.0),
+    _P("drive.max_stroke_m", "float", 1.8e-3, "over-stroke protection: the drive lowers the coil current so that the "
+       "piston stroke amplitude stays at or below this (the piston must not reach the compression-space head, "
+       "cycle.compression_gap_m away)", "m", 1e-5, 0.05),
     # --- ideal Stirling cycle, eqs 2-10 --------------------------------------------------------------------------
     _P("cycle.charge_pressure_pa", "float", 2.0e6, "helium charge pressure at charge_temperature_k (paper: 20 bar)",
        "Pa", 1e4, 1e8),
@@ -158,6 +161,7 @@ class PlantParams:
     drive__frequency_hz: float
     drive__max_current_a: float
     drive__max_load_w: float
+    drive__max_stroke_m: float
     cycle__charge_pressure_pa: float
     cycle__charge_temperature_k: float
     cycle__compressor_bore_m: float

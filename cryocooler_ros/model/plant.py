@@ -24,8 +24,8 @@ from ..errors import RangeError
 from . import coldtip, cycle, motor, regenerator
 from .params import PlantParams
 
-__all__ = ["CycleHistory", "OperatingPoint", "Plant", "base_load_w", "check_inputs", "cooldown_solve_ivp",
-           "max_substep_s", "operating_point", "undriven_tip_k"]
+__all__ = ["CycleHistory", "OperatingPoint", "Plant", "applied_current_a", "base_load_w", "check_inputs",
+           "cooldown_solve_ivp", "max_substep_s", "operating_point", "undriven_tip_k"]
 
 _MIN_K = 1.0
 #: Largest fast-path sub-step as a fraction of the fastest slow-state time constant (see :func:`max_substep_s`).
@@ -110,6 +110,15 @@ def _core(p: PlantParams, g: cycle.Geometry, current_a: float, t_e: float, t_c: 
     return x, p_in, lift, gross, loss, p_in + lift, gc, mr
 
 
+def applied_current_a(p: PlantParams, g: cycle.Geometry, current_a: float, t_e_k: float, t_c_k: float) -> float:
+    """The drive's over-stroke protection: the coil current (A) applied for a command of ``current_a`` at tip
+    temperatures ``t_e_k``, ``t_c_k`` (K). The stroke is proportional to the current at a given state (eq 1), so a
+    command whose stroke would exceed ``drive.max_stroke_m`` is scaled down to give exactly that stroke."""
+    stroke = _core(p, g, current_a, t_e_k, t_c_k)[0]
+    limit = p.drive__max_stroke_m
+    return current_a * limit / stroke if stroke > limit else current_a
+
+
 def operating_point(p: PlantParams, current_a: float, load_w: float, t_e_k: float, t_c_k: float,
                     g: cycle.Geometry | None = None) -> OperatingPoint:
     """The full :class:`OperatingPoint` at the given current (A), load (W) and tip temperatures (K)."""
@@ -161,7 +170,10 @@ def rates(p: PlantParams, g: cycle.Geometry, state: State, current_a: float, loa
     """
     t_e, t_c, t_s, t_m = state
     t_e = max(t_e, _MIN_K)
-    _, _, lift, _, _, rej, _, _ = _core(p, g, current_a, t_e, t_c)
+    core = _core(p, g, current_a, t_e, t_c)
+    if core[0] > p.drive__max_stroke_m:  # the drive's over-stroke protection (applied_current_a)
+        core = _core(p, g, current_a * p.drive__max_stroke_m / core[0], t_e, t_c)
+    _, _, lift, _, _, rej, _, _ = core
     leak = base_load_w(p, t_e)
     if _two_node(p):
         link = coldtip.link_w(p.cold_tip__mount_conductance_w_per_k, t_m, t_e)
@@ -241,8 +253,20 @@ class Plant:
                        float(cold_tip_k if finger_k is None else finger_k))
 
     # --- fast path ------------------------------------------------------------------------------------------
+    def drive_current_a(self, current_a: float) -> float:
+        """The coil current (A) the drive applies for a command of ``current_a`` at the present state
+        (:func:`applied_current_a`: the over-stroke protection)."""
+        t_e, t_c, _, _ = self._state
+        return applied_current_a(self.params, self._g, float(current_a), max(t_e, _MIN_K), t_c)
+
+    @property
+    def commanded_current_a(self) -> float:
+        """The last commanded coil current (A), before the over-stroke protection."""
+        return self._current_a
+
     def advance(self, dt_s: float, current_a: float, load_w: float) -> None:
-        """Advance ``dt_s`` seconds with constant coil-current amplitude (A) and load (W) (fast path, RK4)."""
+        """Advance ``dt_s`` seconds with constant coil-current amplitude (A) and load (W) (fast path, RK4); the
+        drive's over-stroke protection acts at every evaluation (:func:`rates`)."""
         check_inputs(self.params, current_a, load_w, dt_s)
         self._state = integrate(self.params, self._g, self._state, float(dt_s), float(current_a), float(load_w))
         self._time_s += float(dt_s)
@@ -260,7 +284,8 @@ class Plant:
         out = np.empty((11, n))
         y = self._state
         for k in range(n):
-            op = operating_point(p, current_a, load_w, max(y[0], _MIN_K), y[1], g)
+            op = operating_point(p, applied_current_a(p, g, current_a, max(y[0], _MIN_K), y[1]), load_w,
+                                 max(y[0], _MIN_K), y[1], g)
             d = rates(p, g, y, current_a, load_w)
             y = tuple(a + b * dt for a, b in zip(y, d, strict=True))
             y = (max(y[0], _MIN_K), y[1], max(y[2], _MIN_K), max(y[3], _MIN_K))
@@ -275,7 +300,8 @@ class Plant:
     def operating_point(self) -> OperatingPoint:
         """The :class:`OperatingPoint` at the present state and last inputs."""
         t_e, t_c, _, _ = self._state
-        return operating_point(self.params, self._current_a, self._load_w, t_e, t_c, self._g)
+        applied = applied_current_a(self.params, self._g, self._current_a, max(t_e, _MIN_K), t_c)
+        return operating_point(self.params, applied, self._load_w, t_e, t_c, self._g)
 
     def telemetry(self) -> dict[str, float]:
         """Present values (SI units, K): temperatures, stroke, powers, pressure swing, cycle quantities, time."""
@@ -286,6 +312,8 @@ class Plant:
             "leak_w", "current_a", "load_w", "mean_pressure_pa", "gas_spring_n_per_m", "copper_loss_w",
             "regen_matrix_hot_k", "regen_matrix_cold_k")}
         tm["stroke_phase_rad"] = float(op.phase_rad)
+        tm["commanded_current_a"] = self._current_a
+        tm["stroke_limited"] = 1.0 if op.current_a < self._current_a else 0.0
         tm["sensor_mount_k"] = float(self._state[2])
         tm["finger_mount_k"] = float(self._state[3])
         tm["time_s"] = float(self._time_s)

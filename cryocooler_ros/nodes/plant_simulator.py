@@ -176,6 +176,7 @@ class PlantSimulatorNode(Node):
         r = self.last_reading
         tm["diode_voltage_v"] = math.nan if r is None else r.voltage_v
         tm["sensor_valid"] = bool(r is not None and r.valid)
+        tm["stroke_limited"] = bool(tm["stroke_limited"])  # the drive's over-stroke protection lowered the current
         tm["sensor_fault"] = self.faults.active
         tm["rejected_current_inputs"] = self.rejected_inputs["current"]
         tm["rejected_load_inputs"] = self.rejected_inputs["load"]

@@ -243,7 +243,8 @@ class TcTmGatewayNode(Node):
     def plant_callback(self, msg: DiagnosticStatus) -> None:
         s = parse_state(msg)
         self._sample(float(s.get("time_s", self.lock.time_s())), 2,
-                     {"power_w": s.get("input_power_w"), "stroke_m": s.get("stroke_m")}, "plant_simulator", s)
+                     {"power_w": s.get("input_power_w"), "stroke_m": s.get("stroke_m"),
+                      "drive_current_a": s.get("current_a")}, "plant_simulator", s)
 
     def load_callback(self, msg: DiagnosticStatus) -> None:
         s = parse_state(msg)

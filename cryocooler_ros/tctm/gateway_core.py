@@ -27,10 +27,10 @@ from .verification import TcDispatcher, TcRejected, TcResult, parse_argument
 __all__ = ["INPUT_CHANNELS", "Event", "GatewayCore"]
 
 INPUT_CHANNELS: tuple[str, ...] = ("cold_tip_k", "sensor_valid", "filtered_setpoint_k", "current_a", "power_w",
-                                   "stroke_m", "load_w", "saturated")
+                                   "stroke_m", "drive_current_a", "load_w", "saturated")
 """Keys :meth:`GatewayCore.on_sample` accepts (all optional; ``sensor_valid`` and ``saturated`` are bools)."""
 
-_NUMERIC_INPUTS = ("filtered_setpoint_k", "current_a", "power_w", "stroke_m", "load_w")
+_NUMERIC_INPUTS = ("filtered_setpoint_k", "current_a", "power_w", "stroke_m", "drive_current_a", "load_w")
 _GATEWAY_ACTIONS = ("mode", "noop", "reset_counters", "clear_safe", "enter_safe")
 _LEVELS = ("OK", "WARN", "ERROR", "STALE")
 
@@ -244,11 +244,31 @@ class GatewayCore:
         if name == "enter_safe":
             self._enter_safe("enter_safe")
             return "SAFE entered by command"
+        if name == "open_loop_current_a":
+            self._check_stroke(float(value))
         candidate = dict(self.settings)
         candidate[name] = value
         self._cross_check(candidate)
         self.settings = candidate
         return f"{name} = {value}"
+
+    def predicted_stroke_m(self, current_a: float) -> float | None:
+        """Piston stroke (m) ``current_a`` would give at the present operating point: the plant's reported stroke
+        scaled by the current (the stroke is proportional to the coil current at a given state); ``None`` before
+        the plant has reported a driven stroke."""
+        stroke, drive = self.latest.get("stroke_m"), self.latest.get("drive_current_a")
+        if stroke is None or drive is None or drive <= 0.0 or stroke <= 0.0:
+            return None
+        return current_a * stroke / drive
+
+    def _check_stroke(self, current_a: float) -> None:
+        """Over-stroke protection for a commanded current: refuse one whose predicted stroke exceeds the limit."""
+        limit = self.params["limits.max_stroke_m"]
+        stroke = self.predicted_stroke_m(current_a)
+        if stroke is not None and stroke > limit:
+            raise TcRejected(f"open_loop_current_a {current_a:g} A would drive the piston stroke to "
+                             f"{stroke * 1e3:.3f} mm at the present operating point (over-stroke limit "
+                             f"{limit * 1e3:g} mm, limits.max_stroke_m)", "OUT_OF_RANGE")
 
     @staticmethod
     def _cross_check(s: Mapping[str, Any]) -> None:

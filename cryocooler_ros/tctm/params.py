@@ -74,6 +74,9 @@ _STATIC: tuple[ParamSpec, ...] = (
     ParamSpec("cooldown.handover_persistence", "int", 3, "Consecutive valid samples inside the hand-over band "
               "needed", "samples", 1, 1000),
     ParamSpec("safe.current_a", "float", 1.0, "Reduced open-loop drive in SAFE", "A", 0.0, DRIVE_MAX_A),
+    ParamSpec("limits.max_stroke_m", "float", 1.8e-3, "Over-stroke limit: a TC open_loop_current_a whose stroke at "
+              "the present operating point (plant stroke per ampere) would exceed this is refused (= the plant's "
+              "drive.max_stroke_m)", "m", 1e-5, 0.05),
     ParamSpec("safe.exit_mode", "str", "OFF", "Mode clear_safe goes to", choices=("OFF", "STANDBY")),
     ParamSpec("sensor.min_k", "float", 1.4, "Lowest plausible cold-tip reading (DT-670 range)", "K", 0.0, 100.0),
     ParamSpec("sensor.max_k", "float", 500.0, "Highest plausible cold-tip reading (DT-670 range)", "K", 300.0,

@@ -96,6 +96,8 @@ class Supervisor:
         self.failures: list[str] = []
 
     def start(self, child: Child) -> None:
+        if child._log:  # a restart: the previous life's log handle
+            child._log.close()
         child.log_path = self.log_dir / f"{child.name}.log"
         child._log = open(child.log_path, "ab")  # noqa: SIM115 - closed in stop()
         child.proc = subprocess.Popen(child.argv(), stdout=child._log, stderr=subprocess.STDOUT,

@@ -9,7 +9,7 @@ housekeeping CSV (1 Hz) carries only the diode reading.
 
 Protocols (what the core does, run by telecommands; sensor noise off so graph and core see the same numbers):
 
-- Table 1: open loop, the currents held one after another, ``table1_segment_s`` each (about 9 slow time constants);
+- Table 1: open loop, the currents held one after another, ``table1_segment_s`` each (three t95 of the slowest step);
   the row's value is the plant's cold tip at the end of that current's last segment. The default order
   1.55 -> 1.69 -> 1.83 -> 1.55 -> 1.48 A also gives the Figs 8-10 steps (each from a steady state). The run starts
   from the paper's temperature of the first current, not the model's, so the graph must really reach steady state.
@@ -55,8 +55,9 @@ class GraphProtocol:
 
     table1_order_a: tuple[float, ...] = (1.55, 1.69, 1.83, 1.55, 1.48)
     """Open-loop currents in the order they are held (each Table 1 current at least once)."""
-    table1_segment_s: float = 1200.0
-    """How long each current is held (the slowest step, 1.55 -> 1.48 A, has t95 ~ 400 s)."""
+    table1_segment_s: float = 2400.0
+    """How long each current is held: three t95 of the slowest step (1.55 -> 1.48 A, t95 ~ 800 s on the radiation
+    plant; 1200 s left it 0.09 K short of steady state)."""
     table2_settle_s: float = 600.0
     """Open-loop settling before the first pulse."""
     table2_spacing_s: float = 780.0

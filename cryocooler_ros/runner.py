@@ -195,6 +195,9 @@ def _overrides(scenario: Scenario, out_dir: Path, lockstep: bool) -> Path:
         load["schedule.times_s"] = [float(ev.at_s) for ev in scenario.load]
         load["schedule.profiles"] = [ev.name for ev in scenario.load]
     gateway: dict[str, Any] = {**common, "initial_mode": scenario.initial_state.mode}
+    if plant.get("sensor.noise_enabled") is False:
+        # The frozen-reading check presumes readout noise: a noise-free, settled, quantised reading repeats exactly.
+        gateway["health.frozen.enabled"] = False
     script = scenario.tc_script_data()
     if isinstance(script, Path):
         gateway["script.file"] = str(script)

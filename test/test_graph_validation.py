@@ -30,7 +30,7 @@ def test_graph_agrees_with_core_table2_and_one_table1_row(tmp_path):
     """Table 2 (all rows) and Table 1 at 1.83 A through the graph vs the pure core, within 0.05 K."""
     code = ("import json, sys\n"
             "from cryocooler_ros.graph_validation import GraphProtocol, collect_graph\n"
-            "proto = GraphProtocol(table1_order_a=(1.83,))\n"
+            "proto = GraphProtocol(table1_order_a=(1.83,), table1_segment_s=1200.0)\n"
             f"print(json.dumps(collect_graph(parts=('table1', 'table2'), proto=proto, work_dir={str(tmp_path)!r})))\n")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
@@ -46,4 +46,27 @@ def test_graph_agrees_with_core_table2_and_one_table1_row(tmp_path):
         assert {"load_w", "pulse_s", "paper_peak_k", "model_peak_k", "error_k"} <= set(r)
         assert abs(r["model_peak_k"] - r["core_peak_k"]) <= GRAPH_TOLERANCE_K, r
         assert r["model_peak_k"] > r["baseline_k"] + 0.5  # the pulse did reach the plant
+    assert data["graph"]["agree"] is True
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_graph_agrees_with_core_on_a_table3_case(tmp_path):
+    """One Table 3 case (1-DOF Kp 15: set-point step and 0.5 W pulse) through the graph vs the core: every
+    temperature metric within 0.05 K and every time within two controller periods. The graph runs with the gateway's
+    health monitoring live and sensor noise off, so a check that misfires on a noise-free reading (it once sent the
+    loop to SAFE) shows here."""
+    code = ("import json\n"
+            "from cryocooler_ros.graph_validation import collect_graph\n"
+            "print(json.dumps(collect_graph(parts=('table3',), table3_cases=('1dof_kp15',), "
+            f"work_dir={str(tmp_path)!r})))\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    data = json.loads(proc.stdout.strip().splitlines()[-1])
+    rows = data["table3"]
+    assert {r["case"] for r in rows} == {"1dof_kp15"} and len(rows) == 6
+    for r in rows:
+        assert r["model"] is not None and r["core"] is not None, r
+        tol = GRAPH_TOLERANCE_K if r["metric"].endswith("_k") else 2 * 1.2
+        assert abs(r["model"] - r["core"]) <= tol, r
     assert data["graph"]["agree"] is True

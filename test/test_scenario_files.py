@@ -220,3 +220,20 @@ def test_inline_load_registers_with_injector():
         core.add_profile(name, profile)
     core.start_profile("t_load1", 50.0)
     assert core.load_w(54.9) == pytest.approx(0.2, abs=1e-15) and core.load_w(55.0) == 0.0
+
+
+@pytest.mark.parametrize(("plant", "frozen_enabled"), [
+    ({"sensor_noise": False}, False),
+    ({"parameters": {"sensor.noise_enabled": False}}, False),
+    ({"sensor_noise": True}, None),
+    ({}, None),
+])
+def test_a_noise_free_scenario_switches_the_frozen_check_off(tmp_path, plant, frozen_enabled):
+    """The frozen-reading check presumes readout noise; the runner turns it off for a noise-free plant (a settled,
+    quantised, noise-free reading repeats exactly and would trip it)."""
+    from cryocooler_ros.runner import _overrides
+
+    sc = parse_scenario({"name": "quiet", "duration_s": 60.0, "initial_state": {"cold_tip_k": 145.0, "mode": "OFF"},
+                         "plant": plant})
+    data = yaml.safe_load(_overrides(sc, tmp_path, lockstep=True).read_text())
+    assert data["tctm_gateway"]["ros__parameters"].get("health.frozen.enabled") is frozen_enabled

@@ -9,6 +9,7 @@ import sys
 
 import pytest
 
+from cryocooler_ros.control.params import load_controller_params
 from cryocooler_ros.graph_validation import GRAPH_TOLERANCE_K, GraphProtocol, table1_scenario, table2_scenario
 from cryocooler_ros.scenario import parse_scenario
 
@@ -24,17 +25,22 @@ def test_scenarios_are_valid_and_on_the_common_grid():
         assert s.plant.sensor_noise is False
 
 
+def _collect_graph(tmp_path, arguments: str) -> dict:
+    """``collect_graph(<arguments>, work_dir=tmp_path)`` in a fresh interpreter (its own rclpy context); its JSON."""
+    code = ("import json\n"
+            "from cryocooler_ros.graph_validation import GraphProtocol, collect_graph\n"
+            f"print(json.dumps(collect_graph({arguments}, work_dir={str(tmp_path)!r})))\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
 @pytest.mark.ros
 @pytest.mark.slow
 def test_graph_agrees_with_core_table2_and_one_table1_row(tmp_path):
     """Table 2 (all rows) and Table 1 at 1.83 A through the graph vs the pure core, within 0.05 K."""
-    code = ("import json, sys\n"
-            "from cryocooler_ros.graph_validation import GraphProtocol, collect_graph\n"
-            "proto = GraphProtocol(table1_order_a=(1.83,), table1_segment_s=1200.0)\n"
-            f"print(json.dumps(collect_graph(parts=('table1', 'table2'), proto=proto, work_dir={str(tmp_path)!r})))\n")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=240)
-    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
-    data = json.loads(proc.stdout.strip().splitlines()[-1])
+    data = _collect_graph(tmp_path, "parts=('table1', 'table2'), "
+                          "proto=GraphProtocol(table1_order_a=(1.83,), table1_segment_s=1200.0)")
     assert [r["current_a"] for r in data["table1"]] == [1.83]
     assert len(data["table2"]) == 3
     for r in data["table1"]:
@@ -56,17 +62,12 @@ def test_graph_agrees_with_core_on_a_table3_case(tmp_path):
     temperature metric within 0.05 K and every time within two controller periods. The graph runs with the gateway's
     health monitoring live and sensor noise off, so a check that misfires on a noise-free reading (it once sent the
     loop to SAFE) shows here."""
-    code = ("import json\n"
-            "from cryocooler_ros.graph_validation import collect_graph\n"
-            "print(json.dumps(collect_graph(parts=('table3',), table3_cases=('1dof_kp15',), "
-            f"work_dir={str(tmp_path)!r})))\n")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=240)
-    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
-    data = json.loads(proc.stdout.strip().splitlines()[-1])
+    data = _collect_graph(tmp_path, "parts=('table3',), table3_cases=('1dof_kp15',)")
+    sample_s = load_controller_params()["sample_period_s"]
     rows = data["table3"]
     assert {r["case"] for r in rows} == {"1dof_kp15"} and len(rows) == 6
     for r in rows:
         assert r["model"] is not None and r["core"] is not None, r
-        tol = GRAPH_TOLERANCE_K if r["metric"].endswith("_k") else 2 * 1.2
+        tol = GRAPH_TOLERANCE_K if r["metric"].endswith("_k") else 2 * sample_s
         assert abs(r["model"] - r["core"]) <= tol, r
     assert data["graph"]["agree"] is True

@@ -114,9 +114,19 @@ def applied_current_a(p: PlantParams, g: cycle.Geometry, current_a: float, t_e_k
     """The drive's over-stroke protection: the coil current (A) applied for a command of ``current_a`` at tip
     temperatures ``t_e_k``, ``t_c_k`` (K). The stroke is proportional to the current at a given state (eq 1), so a
     command whose stroke would exceed ``drive.max_stroke_m`` is scaled down to give exactly that stroke."""
-    stroke = _core(p, g, current_a, t_e_k, t_c_k)[0]
+    return _driven_core(p, g, current_a, t_e_k, t_c_k)[0]
+
+
+def _driven_core(p: PlantParams, g: cycle.Geometry, current_a: float, t_e: float, t_c: float
+                 ) -> tuple[float, tuple[float, float, float, float, float, float, cycle.GasCoefficients,
+                                        motor.MotorResponse]]:
+    """(applied current, :func:`_core` at it): the over-stroke protection, one :func:`_core` when it does not bind."""
+    core = _core(p, g, current_a, t_e, t_c)
     limit = p.drive__max_stroke_m
-    return current_a * limit / stroke if stroke > limit else current_a
+    if core[0] <= limit:
+        return current_a, core
+    applied = current_a * limit / core[0]
+    return applied, _core(p, g, applied, t_e, t_c)
 
 
 def operating_point(p: PlantParams, current_a: float, load_w: float, t_e_k: float, t_c_k: float,
@@ -170,10 +180,7 @@ def rates(p: PlantParams, g: cycle.Geometry, state: State, current_a: float, loa
     """
     t_e, t_c, t_s, t_m = state
     t_e = max(t_e, _MIN_K)
-    core = _core(p, g, current_a, t_e, t_c)
-    if core[0] > p.drive__max_stroke_m:  # the drive's over-stroke protection (applied_current_a)
-        core = _core(p, g, current_a * p.drive__max_stroke_m / core[0], t_e, t_c)
-    _, _, lift, _, _, rej, _, _ = core
+    _, (_, _, lift, _, _, rej, _, _) = _driven_core(p, g, current_a, t_e, t_c)  # with the over-stroke protection
     leak = base_load_w(p, t_e)
     if _two_node(p):
         link = coldtip.link_w(p.cold_tip__mount_conductance_w_per_k, t_m, t_e)
@@ -253,17 +260,6 @@ class Plant:
                        float(cold_tip_k if finger_k is None else finger_k))
 
     # --- fast path ------------------------------------------------------------------------------------------
-    def drive_current_a(self, current_a: float) -> float:
-        """The coil current (A) the drive applies for a command of ``current_a`` at the present state
-        (:func:`applied_current_a`: the over-stroke protection)."""
-        t_e, t_c, _, _ = self._state
-        return applied_current_a(self.params, self._g, float(current_a), max(t_e, _MIN_K), t_c)
-
-    @property
-    def commanded_current_a(self) -> float:
-        """The last commanded coil current (A), before the over-stroke protection."""
-        return self._current_a
-
     def advance(self, dt_s: float, current_a: float, load_w: float) -> None:
         """Advance ``dt_s`` seconds with constant coil-current amplitude (A) and load (W) (fast path, RK4); the
         drive's over-stroke protection acts at every evaluation (:func:`rates`)."""

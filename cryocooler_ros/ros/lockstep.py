@@ -94,6 +94,11 @@ class CountingPublisher:
         self.count = 0
         self._precounted = 0  # announced by Participant.after_ack before being published
 
+    def precount(self) -> None:
+        """Count one message now that will be published later (announced in an ack before it is built)."""
+        self.count += 1
+        self._precounted += 1
+
     def publish(self, msg: Any) -> None:
         self._pub.publish(msg)
         if self._precounted:
@@ -232,8 +237,7 @@ class Participant:
             work()
             return
         for pub in announce:
-            pub.count += 1
-            pub._precounted += 1
+            pub.precount()
         self._after.append(work)
 
     def _send_ack(self, t_ns: int) -> None:

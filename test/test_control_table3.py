@@ -69,6 +69,7 @@ def test_1dof_kp15_overshoots_at_least_as_much_as_kp7_5(rows):
 
 @pytest.mark.xfail(strict=True, reason="issue 4 target missed: with the paper's gains the -10 K step saturates the "
                    "drive in both 1-DOF cases; no case-independent integrator behaviour or lag gives Kp 15 3.4 K while "
-                   "Kp 7.5 stays < 0.3 K on the calibrated plant (model ~0.1 K); see docs/controller.md")
+                   "Kp 7.5 stays < 0.3 K on the calibrated plant (model ~0.1 K; best found, a Kp-scaled integral "
+                   "limit, ~1.9 K); see docs/controller.md, mechanism study, and scripts/explore_table3.py")
 def test_1dof_kp15_overshoots_clearly(rows):
     assert value(rows, "1dof_kp15", "setpoint", "overshoot_k") == pytest.approx(3.4, abs=1.0)

@@ -25,8 +25,29 @@ physics (candidate ``baseline``) it is checked against ``steady_state.steady_ope
   constant 0.98 regenerator (eps A replaces hA).
 - resonance route: the shipped shapers with other assumed values of the cold-volume fraction (compression gap,
   expansion gap), the displacer ratio or the phase, or with the compression gap as the fourth shaper instead of hA.
+- ``rad_grej*``: hot-tip rejection conductance assumed lower (0.3-1 W/K) or fitted in place of bore / hA.
+- ``rad_clip*`` / ``rad_clipv_*`` / ``lin_clipv_ha``: voltage-limited drive. The current command is produced by an
+  amplifier whose output voltage clips at +-V_s; the coil needs ``I |R + i w L + (lambda B)^2 i w / Z_mech|`` and a
+  clipped sine's fundamental is ``clipped_fundamental`` (soft saturation: slope 1 at the onset, -> 4/pi V_s), so the
+  delivered current falls behind the command above the onset. V_s assumed (14 V half bridge / 28 V full bridge on a
+  28 V bus, 20 V) or fitted in place of hA, bore or eps A.
+- ``rad_dlim*``: displacer amplitude ``kappa X`` saturating at a limit (end stop; superellipse order 40 = hard,
+  8 = soft), the reduced-form analysis's "hard kink"; the limit replaces hA, bore or eps A.
 
-Usage: ``PYTHONPATH=. nice -n 5 python scripts/explore_table1.py [--check] [--only NAME ...] [--max-nfev N]``
+Reduced-form analysis of what the data need (issue 3; ``--reduced`` reruns the four main forms): four-constant load
+lines ``I^2 = leak(T) * (1 + ((T - T_r)/w)^2) / (a (T - T0))`` (stroke following a resonance crossed at T_r with
+width w = damping / (d Re Z / dT), lift ~ X^2 (T - T0)), minimax over the rows, no fold on 0.3-2.5 A: 0.43 K
+(linear leak; T_r 126 K, w 41 K, T0 121 K; the 1000 K/A slope limit active), 0.40 K with any finite slope, 0.36 K
+even with a fold allowed; radiation leak 0.47 K, an NTU-type lift ``1 - b (T_ab - T)/T^2`` 0.47 K, a squared
+Lorentzian (displacer resonance on top) 0.48 K, no resonance 1.1-1.5 K. Clipped-sine soft saturation on top of a
+three-constant lift: 0.45-0.49 K. Only a HARD kink -- the lift growing ~ I^2 up to I_k = 1.551 A and ~ I_k I above
+(one factor of the lift saturating abruptly, between 1.55 and ~1.6 A) -- meets the target: 0.17 K with four
+constants (lift a I^2 (T - 72.6 K) against a nearly constant load), 0.31 K with three (radiation leak); a
+superellipse saturation of order 16 / 8 gives 1.10 / 1.32 K. The chord slopes (-114 / -47 / -37 K/A)
+put a near-vertical tangent inside 1.48-1.55 A.
+
+Usage: ``PYTHONPATH=. nice -n 5 python scripts/explore_table1.py [--check] [--only NAME ...] [--max-nfev N]``;
+``--reduced`` runs the reduced-form analysis (:func:`reduced_forms`) instead.
 """
 
 from __future__ import annotations
@@ -78,6 +99,27 @@ _C_TAB = debye_c(_T_TAB) / float(debye_c(np.array([300.0]))[0])
 _C_CUM = np.concatenate([[0.0], np.cumsum(0.5 * (_C_TAB[1:] + _C_TAB[:-1]) * np.diff(_T_TAB))])
 
 
+def clipped_fundamental(k: np.ndarray) -> np.ndarray:
+    """Fundamental of a sine of amplitude ``k`` clipped at +-1 (k <= 1: k itself; k -> inf: 4/pi)."""
+    k = np.asarray(k, dtype=float)
+    kk = np.maximum(k, 1.0)
+    clipped = (2.0 / np.pi) * (kk * np.arcsin(1.0 / kk) + np.sqrt(np.maximum(1.0 - 1.0 / kk**2, 0.0)))
+    return np.where(k <= 1.0, k, clipped)
+
+
+_K_TAB = np.concatenate([np.linspace(0.0, 1.0, 50, endpoint=False), 1.0 + np.geomspace(1e-8, 1e4, 3000)])
+_F_TAB = clipped_fundamental(_K_TAB)
+
+
+def clip_command_a(delivered_a: np.ndarray, z_e_ohm: np.ndarray, supply_v: float) -> np.ndarray:
+    """Commanded current (A) of a current-mode amplifier whose output voltage clips at +-``supply_v`` that delivers
+    a fundamental ``delivered_a`` into the coil's impedance ``z_e_ohm`` (|R + i w L + motional|); nan if
+    unreachable (above 4/pi of the supply)."""
+    v1 = delivered_a * z_e_ohm / supply_v
+    k = np.interp(v1, _F_TAB, _K_TAB, right=np.nan)
+    return k * supply_v / z_e_ohm
+
+
 def ss_conductivity_integral(t_lo: np.ndarray, t_hi: float) -> np.ndarray:
     """``int_{T_lo}^{T_hi} k(T) dT / k(300)`` (K) for 304 stainless: k ~ (T/300)^0.45 above ~40 K (NIST shape)."""
     a = 0.45
@@ -93,6 +135,7 @@ class Candidate:
     bounds: dict[str, tuple[float, float]]
     regen: str = "ntu"  # ntu | const | matrix_cr | matrix_cr_ntu | film_t
     leak: str = "linear"  # linear | radiation | cond_kt | rad_lin
+    drive: str = "current"  # current | clip (voltage-limited amplifier: commanded current clipped at the supply)
     fixed: dict[str, float] = field(default_factory=dict)
     extra0: dict[str, float] = field(default_factory=dict)
 
@@ -114,12 +157,22 @@ class LoadLine:
         self.sin_phi, self.cos_phi = math.sin(phi), math.cos(phi)
 
     # --- pieces -----------------------------------------------------------------------------------------
-    def coeffs(self, t_c: np.ndarray, t_e: np.ndarray):
+    def kappa(self, x: np.ndarray | None) -> np.ndarray | float:
+        """Displacer stroke ratio; with ``x.displacer_limit_m`` the displacer amplitude ``kappa X`` saturates at the
+        limit (superellipse of order ``x.displacer_limit_order``, hard for large orders)."""
+        kap = self.p.cycle__displacer_stroke_ratio
+        lim = self.x.get("displacer_limit_m")
+        if lim is None or x is None:
+            return kap
+        n = self.x.get("displacer_limit_order", 40.0)
+        return kap / (1.0 + (kap * np.asarray(x) / lim) ** n) ** (1.0 / n)
+
+    def coeffs(self, t_c: np.ndarray, t_e: np.ndarray, x: np.ndarray | None = None):
         p = self.p
         t_r = np.where(np.abs(t_c - t_e) < 1e-9 * t_c, 0.5 * (t_c + t_e), (t_c - t_e) / np.log(t_c / t_e))
         s = self.v_c0 / t_c + self.v_r / t_r + self.v_e0 / t_e
         p_m = self.n_r / s
-        kap = p.cycle__displacer_stroke_ratio
+        kap = self.kappa(x)
         cross = p_m * self.a_c * self.a_e * kap / s
         k_gas = p_m * self.a_c**2 / (t_c * s) + cross * self.cos_phi / t_e
         d_gas = cross * self.sin_phi / (t_e * self.w)
@@ -166,7 +219,7 @@ class LoadLine:
 
     def lift_w(self, x: np.ndarray, t_c: np.ndarray, t_e: np.ndarray) -> np.ndarray:
         p = self.p
-        _, _, lift, shuttle = self.coeffs(t_c, t_e)
+        _, _, lift, shuttle = self.coeffs(t_c, t_e, x)
         n = shuttle * x
         f = p.drive__frequency_hz
         return f * lift * x * x - f * self.ineff(n, t_c, t_e) * n * p.cycle__gas_cp_j_per_mol_k * (t_c - t_e)
@@ -191,7 +244,7 @@ class LoadLine:
                 hi = np.where(up, mid, hi)
                 lo = np.where(up, lo, mid)
             x = 0.5 * (lo + hi)
-            k_gas, d_gas, _, _ = self.coeffs(t_c, t_e)
+            k_gas, d_gas, _, _ = self.coeffs(t_c, t_e, x)
             z = np.hypot(p.motor__spring_n_per_m + k_gas - p.motor__moving_mass_kg * self.w**2,
                          (p.motor__damping_n_s_per_m + d_gas) * self.w)
             cur = x * z / (p.motor__coil_length_m * p.motor__flux_density_t)
@@ -199,6 +252,13 @@ class LoadLine:
                 self.w * x) ** 2
             rej = p_in + self.lift_w(x, t_c, t_e)
             t_c = t_a + rej / p.hot_tip__rejection_conductance_w_per_k
+        if self.c.drive == "clip":
+            z_m = (p.motor__spring_n_per_m + k_gas - p.motor__moving_mass_kg * self.w**2) + 1j * self.w * (
+                p.motor__damping_n_s_per_m + d_gas)
+            lb = p.motor__coil_length_m * p.motor__flux_density_t
+            z_e = np.abs(p.motor__coil_resistance_ohm + 1j * self.w * self.x.get("coil_l_h", 0.0)
+                         + lb * lb * 1j * self.w / z_m)
+            cur = clip_command_a(cur, z_e, self.x["supply_v"])
         return cur, x, p_in, t_c
 
     def table1(self):
@@ -350,11 +410,56 @@ for _ph in (60.0, 120.0):
     CANDIDATES[f"ship_phi{_ph:g}"] = Candidate(f"shipped shapers, phase {_ph:g} deg", SHAPERS, SHIP,
                                                fixed={"cycle.phase_angle_deg": _ph})
 
+for _g in (0.3, 0.5, 1.0):
+    CANDIDATES[f"rad_grej{_g:g}"] = Candidate(f"radiation leak, hot-tip rejection {_g:g} W/K (assumed 2)", _RAD.free,
+                                             _RAD.bounds, leak="radiation",
+                                             fixed={"hot_tip.rejection_conductance_w_per_k": _g})
+CANDIDATES["rad_grej_bore"] = Candidate("radiation leak, hot-tip rejection G replaces bore",
+                                        ("motor.coil_length_m", "hot_tip.rejection_conductance_w_per_k",
+                                         "x.rad_eps_area_m2", "regenerator.film_conductance_w_per_k"),
+                                        {**_RAD.bounds, "hot_tip.rejection_conductance_w_per_k": (0.05, 20.0)},
+                                        leak="radiation")
+CANDIDATES["rad_grej_ha"] = Candidate("radiation leak, hot-tip rejection G replaces hA",
+                                      ("motor.coil_length_m", "cycle.compressor_bore_m", "x.rad_eps_area_m2",
+                                       "hot_tip.rejection_conductance_w_per_k"),
+                                      {**_RAD.bounds, "hot_tip.rejection_conductance_w_per_k": (0.05, 20.0)},
+                                      leak="radiation")
+
+# voltage-limited drive: the amplifier's output voltage clips at +-V_s (current command -> clipped sine voltage,
+# fundamental per clipped_fundamental); V_s either assumed (14 V: half bridge on a 28 V bus; 28 V: full bridge) or
+# fitted in place of one of the four shapers. Coil inductance assumed 0 unless stated.
+_CLIP_B = {**_RAD.bounds, "x.supply_v": (5.0, 60.0)}
+for _v in (14.0, 20.0, 28.0):
+    CANDIDATES[f"rad_clip{_v:g}v"] = Candidate(f"radiation leak, supply clip {_v:g} V (assumed)", _RAD.free,
+                                               _RAD.bounds, leak="radiation", drive="clip",
+                                               extra0={"supply_v": _v})
+for _drop, _label in (("regenerator.film_conductance_w_per_k", "hA"), ("cycle.compressor_bore_m", "bore"),
+                      ("x.rad_eps_area_m2", "epsA")):
+    _free = tuple("x.supply_v" if k == _drop else k for k in _RAD.free)
+    CANDIDATES[f"rad_clipv_{_label}"] = Candidate(f"radiation leak, supply voltage V_s replaces {_label}", _free,
+                                                  _CLIP_B, leak="radiation", drive="clip",
+                                                  extra0={"rad_eps_area_m2": 2.15e-3})
+_LIN_CLIP = {**SHIP, "x.supply_v": (5.0, 60.0)}
+CANDIDATES["lin_clipv_ha"] = Candidate("linear leak, supply voltage V_s replaces hA",
+                                       (*LIN3, "x.supply_v"), _LIN_CLIP, drive="clip")
+
+# hard kink (reduced-form finding): the displacer amplitude kappa*X saturating at a limit (an end stop), so that the
+# lift grows ~ X^2 below and ~ X above; the limit replaces one shaper. Order 40 ~ hard, 8 soft (diagnostic).
+_DL_B = {**_RAD.bounds, "x.displacer_limit_m": (2e-4, 3e-3)}
+for _drop, _label in (("regenerator.film_conductance_w_per_k", "hA"), ("cycle.compressor_bore_m", "bore"),
+                      ("x.rad_eps_area_m2", "epsA")):
+    _free = tuple("x.displacer_limit_m" if k == _drop else k for k in _RAD.free)
+    for _n in (40.0, 8.0):
+        CANDIDATES[f"rad_dlim{_n:g}_{_label}"] = Candidate(
+            f"radiation leak, displacer amplitude limit (order {_n:g}) replaces {_label}", _free, _DL_B,
+            leak="radiation", extra0={"rad_eps_area_m2": 2.15e-3, "displacer_limit_order": _n})
+
 
 def starts_for(base: PlantParams, cand: Candidate) -> list[dict[str, float]]:
     d = base.to_dict()
     s0 = {k: d[k] for k in cand.free if not k.startswith("x.")}
-    defaults = {"x.matrix_c_j_per_k": 0.05, "x.rad_eps_area_m2": 2e-3, "x.cond_w_per_k": 2.5e-3}
+    defaults = {"x.matrix_c_j_per_k": 0.05, "x.rad_eps_area_m2": 2e-3, "x.cond_w_per_k": 2.5e-3, "x.supply_v": 17.0,
+                "x.displacer_limit_m": 8.5e-4}
     for k in cand.free:
         if k.startswith("x."):
             s0[k] = defaults[k] if cand.bounds[k][0] <= defaults[k] <= cand.bounds[k][1] else math.sqrt(
@@ -368,6 +473,93 @@ def starts_for(base: PlantParams, cand: Candidate) -> list[dict[str, float]]:
     return [s0, s1, s2]
 
 
+# --- reduced-form analysis (what shape of load line the four rows need) ---------------------------------------------
+_RF_GRID = np.linspace(80.0, 299.5, 3000)
+
+
+def _rf_current_sq(name: str, q: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Squared current (A^2) of a reduced load line at tip temperatures ``t``: lift = leak, ambient 300 K.
+
+    ``resonance_linear`` / ``resonance_radiation``: ``I^2 = leak(T) (1 + ((T - T_r)/w)^2) / (a (T - T0))`` (stroke
+    per ampere following a resonance crossed at T_r, width w; lift ~ X^2 (T - T0)); q = (a, T0, T_r, w).
+    ``kink_linear``: lift ~ I^2 (T - T0) below I_k and ~ I_k I (T - T0) above, leak ``1 + |b| (300 - T)``;
+    q = (a, T0, b, I_k). ``kink_radiation``: the same with a radiative leak and no b; q = (a, T0, I_k).
+    """
+    t_a = 300.0
+    if name.startswith("resonance"):
+        a, t0, t_r, w = q
+        leak = (t_a - t) if name.endswith("linear") else (t_a**4 - t**4) / 1e8
+        return leak * (1.0 + ((t - t_r) / w) ** 2) / (a * (t - t0))
+    if name == "kink_linear":
+        a, t0, b, i_k = q
+        nat = (1.0 + abs(b) * (t_a - t)) / (a * (t - t0))  # a leak that grows as the tip cools
+    elif name == "kink_radiation":
+        a, t0, i_k = q
+        nat = (t_a**4 - t**4) / 1e8 / (a * (t - t0))
+    else:
+        raise KeyError(name)
+    i_n = np.sqrt(np.maximum(nat, 0.0))
+    return np.where(i_n <= i_k, i_n, i_n**2 / i_k) ** 2
+
+
+def _rf_table1(name: str, q: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """(residuals K at the Table 1 currents on the warm-start branch, largest dI/dT A/K on 0.3-2.5 A) or None."""
+    with np.errstate(all="ignore"):
+        cur = np.sqrt(np.where(_rf_current_sq(name, q, _RF_GRID) > 0.0, _rf_current_sq(name, q, _RF_GRID), np.nan))
+    ok = np.isfinite(cur) & (cur < 50.0)
+    temps = []
+    for ic in TABLE1_I:
+        idx = np.where(ok & (cur >= ic))[0]
+        if idx.size == 0 or idx.max() + 1 >= _RF_GRID.size:
+            return None
+        j = idx.max()
+        temps.append(np.interp(ic, [cur[j + 1], cur[j]], [_RF_GRID[j + 1], _RF_GRID[j]]))
+    temps = np.array(temps)
+    slope = np.gradient(cur, _RF_GRID)
+    band = ok & (cur > 0.3) & (cur < 2.5) & (temps[-1] - 30.0 < _RF_GRID)
+    with np.errstate(all="ignore"):
+        fold = float(np.nanmax(slope[band])) if band.any() else 1.0
+    return temps - TABLE1_T, fold
+
+
+def reduced_forms(n_starts: int = 60, seed: int = 3) -> None:
+    """Minimax (p-norm 12 then 40, Nelder-Mead, ``n_starts`` random starts) of the reduced load lines; the fold
+    constraint is the calibration's (``-dT/dI`` at most ``MAX_SLOPE_K_PER_A`` on the warm-start branch)."""
+    from scipy.optimize import minimize
+
+    boxes = {"resonance_linear": [(0.05, 10.0), (0.0, 135.0), (60.0, 200.0), (5.0, 100.0)],
+             "resonance_radiation": [(0.05, 10.0), (0.0, 135.0), (60.0, 200.0), (5.0, 100.0)],
+             "kink_linear": [(1e-3, 100.0), (0.0, 135.0), (0.0, 0.05), (1.3, 1.8)],
+             "kink_radiation": [(1e-3, 100.0), (0.0, 135.0), (1.3, 1.8)]}
+    rng = np.random.default_rng(seed)
+
+    def obj(q: np.ndarray, name: str, norm: float) -> float:
+        r = _rf_table1(name, q)
+        if r is None:
+            return 1e3
+        err, fold = r
+        return float(np.sum(np.abs(err) ** norm) ** (1.0 / norm)) + 1e3 * max(0.0, fold + 1.0 / MAX_SLOPE_K_PER_A)
+
+    for name, box in boxes.items():
+        best = None
+        for _ in range(n_starts):
+            q0 = np.array([rng.uniform(lo, hi) for lo, hi in box])
+            q0[0] = math.exp(rng.uniform(math.log(box[0][0]), math.log(box[0][1])))
+            if obj(q0, name, 12.0) > 100.0:
+                continue
+            res = minimize(obj, q0, args=(name, 12.0), method="Nelder-Mead", options={"maxiter": 1500})
+            res = minimize(obj, res.x, args=(name, 40.0), method="Nelder-Mead", options={"maxiter": 1500})
+            if best is None or res.fun < best.fun:
+                best = res
+        if best is None:
+            print(f"reduced {name}: no feasible start")
+            continue
+        err, fold = _rf_table1(name, best.x)
+        print(f"reduced {name}: worst {np.max(np.abs(err)):.3f} K  residuals "
+              f"{' / '.join(f'{e:+.3f}' for e in err)} K  q {np.array2string(best.x, precision=4)}  "
+              f"max dI/dT {fold:+.2e} A/K", flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true", help="compare the vectorised load line with the model")
@@ -376,8 +568,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--starts", type=int, default=3)
     ap.add_argument("--max-power", type=float, default=15.0, help="power bound (W), diagnostics")
     ap.add_argument("--max-slope", type=float, default=1000.0, help="steepest -dT/dI (K/A), diagnostics")
+    ap.add_argument("--reduced", action="store_true", help="run the reduced-form analysis only (about a minute)")
     args = ap.parse_args(argv)
     globals().update(MAX_INPUT_POWER_W=args.max_power, MAX_SLOPE_K_PER_A=args.max_slope)
+    if args.reduced:
+        reduced_forms()
+        return 0
     base = PlantParams.load()
     if args.check:
         check_baseline(base)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import signal
 import struct
 import sys
@@ -94,7 +95,7 @@ class _Recorder:
         self.context = Context()
         rclpy.init(context=self.context, args=[])
         self.node = Node("recorder", context=self.context,
-                         parameter_overrides=[rclpy.parameter.Parameter("use_sim_time", value=lockstep)])
+                         parameter_overrides=[rclpy.parameter.Parameter("use_sim_time", value=False)])
         self.executor = rclpy.experimental.EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.mcap = McapRecorder(out_dir / "recording.mcap")
@@ -110,8 +111,15 @@ class _Recorder:
         # Non-blocking: nothing waits for the recorder's work (it feeds nothing back), so it overlaps with the rest
         # of the graph; each sync still waits until every message announced before it has arrived.
         self.lock = Participant(self.node, "recorder", lockstep=lockstep, phase=2, blocking=False)
+        from .nodes.tctm_gateway import TYPED_CHANNELS
+
+        # The typed TM channels are a projection of the housekeeping packet: written from each packet received
+        # (the bytes the gateway publishes, nodes.tctm_gateway.typed_channel_bytes) instead of 16 more subscriptions.
+        self._typed = {f"/cryocooler/tm/{ch}": ch for ch in TYPED_CHANNELS}
         for topic, msg_type in topics.items():
             self.mcap.add_topic(topic, _type_name(msg_type))
+            if topic in self._typed:
+                continue
             cb = self._callback(topic)
             if lockstep and topic not in ("/clock",) and not topic.startswith("/cryocooler/tm/") \
                     and topic != "/cryocooler/events" and not topic.startswith("/cryocooler/sim/"):
@@ -126,6 +134,9 @@ class _Recorder:
                                       self._sync)
 
     def _callback(self, topic: str):
+        from .nodes.common import _raw_items
+        from .nodes.tctm_gateway import typed_channel_bytes
+
         if topic == "/clock":
             def clock_cb(data: bytes) -> None:
                 # rosgraph_msgs/Clock in CDR: 4-byte encapsulation header, int32 sec, uint32 nanosec
@@ -139,6 +150,9 @@ class _Recorder:
         def cb(data: bytes) -> None:
             self.mcap.write(topic, data, self.sim_ns)
             if topic == "/cryocooler/tm/housekeeping":
+                items = dict(_raw_items(data))
+                for ch, typed in typed_channel_bytes(items):
+                    self.mcap.write(f"/cryocooler/tm/{ch}", typed, self.sim_ns)
                 packet = self._parse(data)
                 row = {_HK_RENAME.get(k, k): v for k, v in packet.items() if _HK_RENAME.get(k, k) in CSV_COLUMNS}
                 self.latest = packet
@@ -170,6 +184,9 @@ class _Recorder:
 
 def _overrides(scenario: Scenario, out_dir: Path, lockstep: bool) -> Path:
     """One params file with the scenario's settings for every node (applied after config/<node>.yaml)."""
+    # In lock-step the nodes take their time from their ticks (Participant.time_s, stamp); use_sim_time keeps their
+    # ROS clocks (logs, tools) on /clock too. Measured: switching it off gains only ~5 % (one /clock delivery per node
+    # per instant), within the bench's run-to-run spread, so the ROS convention wins.
     common: dict[str, Any] = {"lockstep": lockstep, "use_sim_time": lockstep}
     plant: dict[str, Any] = {**common, "sim.initial_cold_tip_k": float(scenario.initial_state.cold_tip_k)}
     if lockstep:
@@ -213,6 +230,39 @@ def _overrides(scenario: Scenario, out_dir: Path, lockstep: bool) -> Path:
     return path
 
 
+#: Fast DDS participant profile for the graph's processes: a participant announcement every 0.25 s instead of
+#: Fast DDS's 3 s, so peers started a moment apart find each other in well under a second (measured: bring-up of a
+#: lock-step run 3.6-4.0 s instead of 6.0-6.4 s). Loaded by rmw_fastrtps as the default profile; the discovery range
+#: (ROS_AUTOMATIC_DISCOVERY_RANGE) still applies.
+DISCOVERY_PROFILE_XML = """<?xml version="1.0" encoding="UTF-8"?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="cryocooler_discovery" is_default_profile="true">
+    <rtps>
+      <builtin>
+        <discovery_config>
+          <initialAnnouncements><count>20</count><period><nanosec>50000000</nanosec></period></initialAnnouncements>
+          <leaseAnnouncement><sec>0</sec><nanosec>250000000</nanosec></leaseAnnouncement>
+        </discovery_config>
+      </builtin>
+    </rtps>
+  </participant>
+</profiles>
+"""
+_PROFILE_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
+
+
+def _discovery_profile(out_dir: Path) -> bool:
+    """Point ``$FASTRTPS_DEFAULT_PROFILES_FILE`` at :data:`DISCOVERY_PROFILE_XML` (written into the run folder) for
+    the node processes and the recorder, unless the user set one; True if it was set here (undo after the run)."""
+    if os.environ.get(_PROFILE_ENV) or os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp") != "rmw_fastrtps_cpp":
+        return False
+    path = out_dir / "params" / "fastdds_discovery.xml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(DISCOVERY_PROFILE_XML)
+    os.environ[_PROFILE_ENV] = str(path)
+    return True
+
+
 class _QuotedDumper(yaml.SafeDumper):
     """Quotes every string: the ROS params parser reads a bare ``nan``, ``true`` or ``1e3`` as a number or bool."""
 
@@ -237,7 +287,13 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, realtime: bool = False, r
     if lockstep and rate > 0:
         children[0].overrides = {"sim.rate": float(rate)}
     sup = Supervisor(children, out_dir / "logs", out=out)
-    recorder = _Recorder(out_dir, scenario.duration_s, lockstep, recorded_topics())
+    own_profile = _discovery_profile(out_dir)
+    try:
+        recorder = _Recorder(out_dir, scenario.duration_s, lockstep, recorded_topics())
+    except BaseException:
+        if own_profile:
+            os.environ.pop(_PROFILE_ENV, None)
+        raise
     stop = {"flag": False}
 
     def on_signal(signum: int, frame: Any) -> None:
@@ -249,6 +305,9 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, realtime: bool = False, r
     t0 = time.monotonic()
     last_print = 0.0
     completed = False
+    from .ros.node_base import start_profile, stop_profile
+
+    profiler = start_profile()
     try:
         sup.start_all()
         while not stop["flag"]:
@@ -276,8 +335,11 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, realtime: bool = False, r
                 break
     finally:
         wall = time.monotonic() - t0
+        stop_profile(profiler, "recorder")
         sup.stop_all()
         recorder.close()
+        if own_profile:
+            os.environ.pop(_PROFILE_ENV, None)
         for s, h in old.items():
             signal.signal(s, h)
     result = RunResult(out_dir, completed, float(recorder.latest.get("time_s", 0.0) or 0.0), wall,

@@ -62,6 +62,13 @@ def test_recording_has_every_topic_without_gaps(two_runs):
                   "/cryocooler/plant/state", "/cryocooler/controller/state", "/diagnostics",
                   "/cryocooler/tm/housekeeping"):
         assert topics[topic]["message_count"] > 0, topic
+    # the typed TM channels (written from each housekeeping packet) are as complete as the packets themselves
+    from cryocooler_ros.nodes.tctm_gateway import TYPED_CHANNELS
+
+    hk = topics["/cryocooler/tm/housekeeping"]
+    for channel in TYPED_CHANNELS:
+        typed = topics[f"/cryocooler/tm/{channel}"]
+        assert (typed["message_count"], typed["missing"]) == (hk["message_count"], 0), channel
     ch = read_csv_channels(a / "housekeeping.csv")
     seq = ch["sequence"]
     assert list(seq) == list(range(int(seq[0]), int(seq[0]) + len(seq))), "housekeeping sequence has a gap"

@@ -5,11 +5,20 @@ from __future__ import annotations
 import math
 
 import pytest
-from diagnostic_msgs.msg import DiagnosticStatus
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Bool, Float64, String, UInt64
 
-from cryocooler_ros.nodes.common import parse_state, scalar_bytes, state_bytes, state_message
+from cryocooler_ros.nodes.common import (
+    diagnostic_array_bytes,
+    format_value,
+    parse_state,
+    scalar_bytes,
+    state_bytes,
+    state_message,
+    status_bytes,
+)
 from cryocooler_ros.ros.lockstep import _next_after, counts_of, decode, encode
 from cryocooler_ros.schedule import Schedule
 
@@ -60,3 +69,60 @@ def test_next_after_a_static_schedule():
     assert _next_after(s, 1) == 10_000_000_000
     assert _next_after(s, 30_000_000_001) == 35_000_000_000
     assert _next_after(s, 35_000_000_001) == 40_000_000_000
+
+
+@pytest.mark.parametrize(("values", "name", "message", "hardware_id"), STATES)
+@pytest.mark.parametrize("frame_id", ["", "a", "abc", "abcd"])
+def test_diagnostic_array_bytes_is_the_serialised_array(values, name, message, hardware_id, frame_id):
+    status = state_message(name, values, DiagnosticStatus.WARN, message)
+    status.hardware_id = hardware_id
+    ref = DiagnosticArray(status=[status])
+    ref.header.stamp = Time(sec=3599, nanosec=999_999_999)
+    ref.header.frame_id = frame_id
+    status_raw = status_bytes(name, [(k, format_value(v)) for k, v in values.items()], DiagnosticStatus.WARN, message,
+                              hardware_id)
+    raw = diagnostic_array_bytes(3599_999_999_999, status_raw, frame_id)
+    assert len(raw) == len(serialize_message(ref))
+    assert deserialize_message(raw, DiagnosticArray) == ref
+
+
+def _old_typed(packet):
+    """The typed channels as the gateway encoded them from the packet's values before (the reference)."""
+    from cryocooler_ros.nodes.tctm_gateway import TYPED_CHANNELS
+
+    out = []
+    for ch, msg_type in TYPED_CHANNELS.items():
+        v = packet.get(ch)
+        if v is None:
+            v = {Float64: math.nan, UInt64: 0, String: ""}.get(msg_type, False)
+        out.append((ch, scalar_bytes(msg_type, v)))
+    return out
+
+
+def test_typed_channels_from_the_packet_text_are_the_published_bytes():
+    """The recorder writes the typed channels from the housekeeping packet it received: the same bytes the gateway
+    publishes, for real packets (closed loop, safe mode, missing channels) and through the packet's own text."""
+    from cryocooler_ros.nodes.tctm_gateway import housekeeping_items, typed_channel_bytes
+    from cryocooler_ros.paramspec import defaults
+    from cryocooler_ros.tctm.dictionary import load_dictionary
+    from cryocooler_ros.tctm.gateway_core import GatewayCore
+    from cryocooler_ros.tctm.params import GATEWAY_PARAMS
+
+    core = GatewayCore(defaults(GATEWAY_PARAMS), load_dictionary())
+    packets = [dict(core.housekeeping(0.0))]
+    core.submit_tc("setpoint_k", 140.0, 0.5)
+    core.submit_tc("mode", "COOLDOWN", 0.5)
+    for k in range(1, 6):
+        core.on_sample(float(k), {"cold_tip_k": 145.0 - 0.1 * k, "sensor_valid": True, "current_a": 1.25,
+                                  "power_w": 7.5, "load_w": 0.2205})
+        packets.append(dict(core.housekeeping(float(k))))
+    core.submit_tc("enter_safe", None, 6.0)
+    packets.append(dict(core.housekeeping(6.0)))
+    packets.append({"tc_accepted": 7, "safe": True, "mode": "SAFE"})  # most channels missing
+    for packet in packets:
+        items = housekeeping_items(packet)
+        assert typed_channel_bytes(dict(items)) == _old_typed(packet)
+        # as the recorder sees it: the items read back from the serialised packet
+        from cryocooler_ros.nodes.common import _raw_items
+
+        assert typed_channel_bytes(dict(_raw_items(status_bytes("hk", items)))) == _old_typed(packet)

@@ -45,16 +45,7 @@ def state_bytes(name: str, values: Mapping[str, Any], level: bytes = DiagnosticS
     The same message on the wire without building one ``KeyValue`` object per entry (the state topics are the
     bulk of the graph's traffic).
     """
-    out = bytearray(_LE_HEADER)
-    out += level
-    for text in (name, message, hardware_id):
-        _put_str(out, text)
-    out += b"\x00" * (-(len(out) - 4) % 4)
-    out += struct.pack("<I", len(values))
-    for k, v in values.items():
-        _put_str(out, k)
-        _put_str(out, _fmt(v))
-    return bytes(out)
+    return status_bytes(name, [(k, _fmt(v)) for k, v in values.items()], level, message, hardware_id)
 
 
 _LE_HEADER = b"\x00\x01\x00\x00"  # CDR encapsulation: little-endian
@@ -70,14 +61,80 @@ def scalar_bytes(msg_type: type, value: Any) -> bytes:
     return _LE_HEADER + struct.pack(_SCALAR_FORMATS[name], value)
 
 
-def _put_str(out: bytearray, text: str) -> None:
-    pad = -(len(out) - 4) % 4  # a string's length (uint32) is 4-aligned relative to the payload
-    if pad:
-        out += b"\x00" * pad
+_U32 = struct.Struct("<I").pack
+_PAD = (b"", b"\x00", b"\x00\x00", b"\x00\x00\x00")
+_KEY_CACHE: dict[str, bytes] = {}  # key -> its CDR string (length, text, NUL): state keys repeat every message
+
+
+def _cdr_str(text: str) -> bytes:
     data = text.encode()
-    out += struct.pack("<I", len(data) + 1)
-    out += data
-    out.append(0)
+    return _U32(len(data) + 1) + data + b"\x00"
+
+
+def _put_status(parts: list[bytes], pos: int, name: str, items: list[tuple[str, str]], level: bytes, message: str,
+                hardware_id: str) -> int:
+    """Append one ``DiagnosticStatus`` (CDR) to ``parts``; ``pos``: payload bytes already written (alignment)."""
+    parts.append(level)
+    pos += 1
+    for text in (name, message, hardware_id):
+        enc = _cdr_str(text)
+        pad = -pos % 4
+        parts.append(_PAD[pad])
+        parts.append(enc)
+        pos += pad + len(enc)
+    pad = -pos % 4
+    parts.append(_PAD[pad])
+    parts.append(_U32(len(items)))
+    pos += pad + 4
+    cache = _KEY_CACHE
+    for key, text in items:
+        enc = cache.get(key)
+        if enc is None:
+            enc = cache[key] = _cdr_str(key)
+        pad = -pos % 4
+        parts.append(_PAD[pad])
+        parts.append(enc)
+        pos += pad + len(enc)
+        enc = _cdr_str(text)
+        pad = -pos % 4
+        parts.append(_PAD[pad])
+        parts.append(enc)
+        pos += pad + len(enc)
+    return pos
+
+
+def status_bytes(name: str, items: list[tuple[str, str]], level: bytes = DiagnosticStatus.OK, message: str = "",
+                 hardware_id: str = "") -> bytes:
+    """A ``DiagnosticStatus`` (CDR) from already formatted ``(key, value text)`` items."""
+    parts = [_LE_HEADER]
+    _put_status(parts, 0, name, items, level, message, hardware_id)
+    return b"".join(parts)
+
+
+def diagnostic_array_bytes(stamp_ns: int, status: bytes, frame_id: str = "") -> bytes:
+    """A ``diagnostic_msgs/DiagnosticArray`` (CDR) holding one status (as :func:`status_bytes` gives it), stamped
+    ``stamp_ns``.
+
+    A status holds no 8-byte field and starts 4-aligned in the array, so its bytes are the standalone message's.
+    """
+    header = struct.pack("<iI", stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000) + _cdr_str(frame_id)
+    return b"".join((_LE_HEADER, header, _PAD[-len(header) % 4], _U32(1), status[4:]))
+
+
+def temperature_bytes(stamp_ns: int, frame_id: str, temperature: float, variance: float) -> bytes:
+    """A ``sensor_msgs/Temperature`` (CDR): header (stamp, frame_id), then the two doubles, 8-aligned."""
+    head = struct.pack("<iI", stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000) + _cdr_str(frame_id)
+    return _LE_HEADER + head + b"\x00" * (-len(head) % 8) + struct.pack("<dd", temperature, variance)
+
+
+def parse_temperature(data: bytes) -> tuple[int, float]:
+    """``(stamp_ns, temperature)`` of a serialised ``sensor_msgs/Temperature`` (a ``raw=True`` subscription)."""
+    order = "<" if data[1] == 1 else ">"
+    sec, nanosec, n = struct.unpack_from(order + "iII", data, 4)
+    pos = 12 + n  # payload offset after the frame_id string
+    pos += -pos % 8
+    (temperature,) = struct.unpack_from(order + "d", data, 4 + pos)
+    return sec * 1_000_000_000 + nanosec, temperature
 
 
 def _raw_items(data: bytes) -> list[tuple[str, str]]:
@@ -102,11 +159,18 @@ def _raw_items(data: bytes) -> list[tuple[str, str]]:
 
 
 def _fmt(value: Any) -> str:
+    if value.__class__ is float:  # the common case first
+        return "nan" if value != value else repr(value)
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
         return "nan" if math.isnan(value) else repr(value)
     return str(value)
+
+
+def format_value(value: Any) -> str:
+    """A state value as the text of its ``KeyValue`` (floats exact with ``repr``, booleans true/false)."""
+    return _fmt(value)
 
 
 def parse_state(msg: DiagnosticStatus | bytes) -> dict[str, Any]:

@@ -23,7 +23,7 @@ from ..errors import RangeError
 from ..paramspec import ParamSpec
 from ..ros.lockstep import Participant
 from ..ros.node_base import SpecParameters, run_node
-from .common import KELVIN_OFFSET, LOCKSTEP_SPEC, TOPICS, state_bytes
+from .common import KELVIN_OFFSET, LOCKSTEP_SPEC, TOPICS, parse_temperature, state_bytes
 
 NAME = "controller"
 
@@ -53,7 +53,7 @@ class ControllerNode(Node):
         self._latest_k: float | None = None
         self._fresh = False
         self.rejected_samples = 0
-        self.lock.subscription(Temperature, TOPICS["temperature"], self.temperature_callback)
+        self.lock.subscription(Temperature, TOPICS["temperature"], self.temperature_callback, raw=True)
         self.cmd_pub = self.lock.publisher(Float64, TOPICS["current_cmd"])
         self.state_pub = self.lock.publisher(DiagnosticStatus, TOPICS["controller_state"])
         self.lock.every(self.core.sample_period_s, self.sample_callback)
@@ -98,10 +98,11 @@ class ControllerNode(Node):
             self.core.set_open_loop(current)
 
     # -- data --------------------------------------------------------------------------------------------
-    def temperature_callback(self, msg: Temperature) -> None:
+    def temperature_callback(self, msg: bytes) -> None:
         """Keep the newest sample; a non-finite or implausible one (outside ``sensor.min_k..max_k``) is counted in
-        ``rejected_samples`` and replaced by "no sample", so it never reaches the integrator."""
-        t_k = msg.temperature + KELVIN_OFFSET
+        ``rejected_samples`` and replaced by "no sample", so it never reaches the integrator. ``msg``: the
+        serialised ``sensor_msgs/Temperature`` (raw subscription)."""
+        t_k = parse_temperature(msg)[1] + KELVIN_OFFSET
         if math.isfinite(t_k) and self.core.config.sensor_min_k <= t_k <= self.core.config.sensor_max_k:
             self._latest_k = t_k
         else:

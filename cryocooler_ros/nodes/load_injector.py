@@ -46,9 +46,10 @@ COMMAND_SPECS = (
     ParamSpec("command.profile", "str", "", "profile to run now ('' = base load only)"),
     ParamSpec("pulse.amplitude_w", "float", 0.5, "amplitude of a pulse fired by ~/trigger_pulse", "W", 0.0, 10.0),
     ParamSpec("pulse.width_s", "float", 45.0, "width of a pulse fired by ~/trigger_pulse", "s", 0.0, 86400.0),
-    ParamSpec("lockstep_heartbeat_s", "float", 4.0, "lock-step: period of the state topic between changes (a "
-              "heartbeat for the gateway's component health, below its components.stale_s)", "s", 0.1, 3600.0,
-              read_only=True),
+    ParamSpec("lockstep_heartbeat_s", "float", 4.8, "lock-step: period of the state topic between changes (a "
+              "heartbeat for the gateway's component health, at most its components.stale_s; 4.8 s = 4 controller "
+              "periods, so the heartbeat shares the controller's ticks instead of costing a round trip of its own)",
+              "s", 0.1, 3600.0, read_only=True),
     ParamSpec("schedule.times_s", "float_array", [], "scenario: times at which to start schedule.profiles", "s",
               0.0, 1e9, read_only=True),
     ParamSpec("schedule.profiles", "str_array", [], "scenario: profile started at each of schedule.times_s",

@@ -27,7 +27,7 @@ from ..ros.lockstep import ClockMaster
 from ..ros.node_base import SpecParameters, run_node
 from ..ros.qos import STREAM
 from ..schedule import NS_PER_S, to_ns
-from .common import KELVIN_OFFSET, LOCKSTEP_SPEC, TOPICS, state_bytes
+from .common import KELVIN_OFFSET, LOCKSTEP_SPEC, TOPICS, state_bytes, temperature_bytes
 
 NAME = "plant_simulator"
 
@@ -141,23 +141,16 @@ class PlantSimulatorNode(Node):
         self.t_ns = now
         self.publish_sample()
 
-    def _stamp(self) -> Any:
-        from builtin_interfaces.msg import Time
-
-        return Time(sec=self.t_ns // NS_PER_S, nanosec=self.t_ns % NS_PER_S)
-
     # -- outputs --------------------------------------------------------------------------------------------
     def publish_sample(self) -> None:
         t_s = (self.t_ns - self._t0_ns) / NS_PER_S  # time since start: fault.start_s is relative to it
-        true_k = self.plant.telemetry()["sensor_mount_k"]
+        true_k = float(self.plant.state[2])  # telemetry()["sensor_mount_k"] without the operating point
         reading = self.faults.apply(t_s, true_k, self.sensor)
         self.last_reading = reading
         if reading is None:  # dropout: the readout sends nothing
             return
-        msg = Temperature(temperature=reading.temperature_k - KELVIN_OFFSET, variance=self._variance_k2(true_k))
-        msg.header.stamp = self._stamp()
-        msg.header.frame_id = "cold_tip_diode"
-        self.temp_pub.publish(msg)
+        self.temp_pub.publish(temperature_bytes(self.t_ns, "cold_tip_diode", reading.temperature_k - KELVIN_OFFSET,
+                                                self._variance_k2(true_k)))
 
     def _variance_k2(self, true_k: float) -> float:
         """The readout noise as a temperature variance (K^2): (noise_rms_v / |dV/dT|)^2; 0 with noise off."""

@@ -42,11 +42,23 @@ from ..paramspec import ParamSpec
 from ..ros.lockstep import Participant
 from ..ros.node_base import SpecParameters, run_node
 from ..ros.qos import EVENTS, LATCHED, STREAM
+from ..schedule import NS_PER_S
 from ..tctm.dictionary import load_dictionary
 from ..tctm.gateway_core import GatewayCore
 from ..tctm.params import GATEWAY_PARAMS
 from ..tctm.script import ScriptRunner, load_script
-from .common import KELVIN_OFFSET, LOCKSTEP_SPEC, TOPICS, parse_state, scalar_bytes, state_message
+from .common import (
+    KELVIN_OFFSET,
+    LOCKSTEP_SPEC,
+    TOPICS,
+    diagnostic_array_bytes,
+    format_value,
+    parse_state,
+    parse_temperature,
+    scalar_bytes,
+    state_message,
+    status_bytes,
+)
 
 NAME = "tctm_gateway"
 
@@ -103,7 +115,7 @@ class TcTmGatewayNode(Node):
         self._sent_at_s: dict[str, float] = {}
         self._states: dict[str, tuple[float, dict[str, Any]]] = {}  # latest full state per component
         self._failure: dict[str, str] = {}
-        self.lock.subscription(Temperature, TOPICS["temperature"], self.temperature_callback)
+        self.lock.subscription(Temperature, TOPICS["temperature"], self.temperature_callback, raw=True)
         # raw: parse_state reads the serialised states directly (no KeyValue objects)
         self.lock.subscription(DiagnosticStatus, TOPICS["controller_state"], self.controller_callback, raw=True)
         self.lock.subscription(DiagnosticStatus, TOPICS["plant_state"], self.plant_callback, raw=True)
@@ -229,9 +241,10 @@ class TcTmGatewayNode(Node):
         except ConfigError as exc:  # a programming error in the mapping; report, never crash
             self.get_logger().error(str(exc))
 
-    def temperature_callback(self, msg: Temperature) -> None:
-        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        k = msg.temperature + KELVIN_OFFSET
+    def temperature_callback(self, msg: bytes) -> None:
+        stamp_ns, celsius = parse_temperature(msg)  # raw subscription: the serialised sensor_msgs/Temperature
+        t = stamp_ns // NS_PER_S + (stamp_ns % NS_PER_S) * 1e-9  # as sec + nanosec * 1e-9 from the header
+        k = celsius + KELVIN_OFFSET
         self._sample(t, 0, {"cold_tip_k": k, "sensor_valid": math.isfinite(k)}, "plant_simulator")
 
     def controller_callback(self, msg: DiagnosticStatus) -> None:
@@ -297,19 +310,14 @@ class TcTmGatewayNode(Node):
 
     def _publish_housekeeping(self, packet: dict[str, Any], stamp: Any) -> None:
         level = _HEALTH.get(packet["health"], DiagnosticStatus.WARN)
-        status = state_message("cryocooler/housekeeping", {k: ("" if v is None else v) for k, v in packet.items()},
-                               level, f"mode {packet['mode']}")
-        status.hardware_id = "stirling_cryocooler"
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = stamp
-        self.diag_pub.publish(array)
+        items = housekeeping_items(packet)
+        name, message, hw = "cryocooler/housekeeping", f"mode {packet['mode']}", "stirling_cryocooler"
+        # Serialised by hand (one KeyValue object per channel costs more than the rest of the packet).
+        status = status_bytes(name, items, level, message, hw)
+        self.diag_pub.publish(diagnostic_array_bytes(stamp.sec * NS_PER_S + stamp.nanosec, status))
         self.hk_pub.publish(status)
-        for ch, msg_type in TYPED_CHANNELS.items():
-            v = packet.get(ch)
-            if v is None:
-                v = math.nan if msg_type is Float64 else (0 if msg_type is UInt64 else ("" if msg_type is String
-                                                                                         else False))
-            self.typed[ch].publish(scalar_bytes(msg_type, v))
+        for ch, data in typed_channel_bytes(dict(items)):
+            self.typed[ch].publish(data)
 
     def _components(self, t_s: float) -> str:
         stale = self.params["components.stale_s"]
@@ -353,6 +361,39 @@ class TcTmGatewayNode(Node):
             self.get_logger().info(f"event {name} [{severity}]: {message}")
         else:
             self.get_logger().warning(f"event {name} [{severity}]: {message}")
+
+
+def housekeeping_items(packet: dict[str, Any]) -> list[tuple[str, str]]:
+    """The housekeeping packet as the ``(key, text)`` items of its ``DiagnosticStatus`` (None as '')."""
+    return [(k, "" if v is None else format_value(v)) for k, v in packet.items()]
+
+
+def _typed_value(msg_type: type, text: str) -> Any:
+    if msg_type is String:
+        return text
+    if text == "true" or text == "false":
+        return (1.0 if text == "true" else 0.0) if msg_type is Float64 else int(text == "true")
+    if msg_type is Float64:
+        try:
+            return float(text) if text else math.nan
+        except ValueError:
+            return math.nan
+    try:
+        number = int(text) if text else 0
+    except ValueError:
+        number = int(float(text))
+    return bool(number) if msg_type is Bool else number
+
+
+def typed_channel_bytes(items: dict[str, str]) -> list[tuple[str, bytes]]:
+    """Each typed channel's message (CDR, ``/cryocooler/tm/<channel>``) from the housekeeping packet's text items.
+
+    One function for the gateway, which publishes them, and the recorder, which writes them into the recording
+    from the housekeeping packet it received instead of subscribing to 16 more topics (a typed channel is a
+    projection of the packet, so the recorded bytes are the published ones). A missing channel is NaN, 0, '' or
+    false.
+    """
+    return [(ch, scalar_bytes(t, _typed_value(t, items.get(ch, "")))) for ch, t in TYPED_CHANNELS.items()]
 
 
 def _python_value(value: Any) -> Any:

@@ -6,10 +6,11 @@ text ``kind<TAB>sender<TAB>key=value<TAB>...``, so a tick costs no per-field mes
 * Each participant (controller, load injector, gateway, recorder) sends ``hello`` on :data:`ACK_TOPIC` once all
   its subscriptions and publishers are matched, repeating on a wall-clock timer until the first tick arrives.
   ``hello`` carries its phase, whether it blocks time, and its first wake time.
-* The plant, once every configured participant said hello, publishes ``/clock`` and its samples for time t, then
-  ``tick`` (t, phase, and ``n:<topic>`` = how many messages have been published so far on each counted topic) on
+* The plant, once every configured participant said hello, publishes its samples for time t, then ``tick`` (t,
+  phase, and ``n:<topic>`` = how many messages have been published so far on each counted topic) on
   :data:`TICK_TOPIC`, one phase after the other (the gateway's phase 0 before the actuators' phase 1, so a
-  telecommand due at t takes effect at the actuators' sample at t).
+  telecommand due at t takes effect at the actuators' sample at t), and ``/clock`` right after the first ticks
+  (participants take their time from the tick, not from ``/clock``).
 * A participant that is due at t waits until it has received at least the announced number of messages on each
   counted topic it subscribes to, runs its work for t, then answers ``ack`` (t, phase, next wake time, and its own
   publish counts). Participants not due at t ignore the tick.
@@ -26,8 +27,10 @@ is known to have received. In real-time mode the same :class:`Participant` API r
 
 from __future__ import annotations
 
+import os
 import struct
 from collections.abc import Callable
+from time import perf_counter as _perf
 from typing import Any
 
 from rclpy.clock import Clock, ClockType
@@ -45,6 +48,9 @@ __all__ = ["ACK_TOPIC", "TICK_TOPIC", "ClockMaster", "CountingPublisher", "Parti
            "tick_topic"]
 
 _LE_HEADER = b"\x00\x01\x00\x00"  # CDR encapsulation: little-endian, no options
+#: Developer aid: with ``$CRYOCOOLER_LOCKSTEP_PROBE`` set the clock master logs, at the end, the wall time of the
+#: tick-to-last-ack round trips per set of due participants and the time spent in ``advance``.
+_PROBE: dict | None = {} if os.environ.get("CRYOCOOLER_LOCKSTEP_PROBE") else None
 
 
 def tick_topic(name: str) -> str:
@@ -340,7 +346,7 @@ class ClockMaster:
     participants
         Names that must say hello before time starts.
     advance
-        ``f(t_ns) -> None``: bring the plant to ``t_ns`` and publish its samples and ``/clock`` for it.
+        ``f(t_ns) -> None``: bring the plant to ``t_ns`` and publish its samples for it.
     own_wake
         ``f(t_ns) -> int``: the plant's next own sample time strictly after ``t_ns``.
     end_ns
@@ -371,6 +377,12 @@ class ClockMaster:
         self._joining: set[str] = set()
         self._watchdog = None
         self._watchdog_key: tuple[int, int] | None = None
+        if _PROBE is not None:
+            def timed_advance(t_ns: int, _advance=advance) -> None:
+                t0 = _perf()
+                _advance(t_ns)
+                _PROBE["advance_s"] = _PROBE.get("advance_s", 0.0) + _perf() - t0
+            advance = timed_advance
         self._advance = advance
         self._own_wake = own_wake
         self.end_ns = end_ns
@@ -398,11 +410,9 @@ class ClockMaster:
         self._t0_wall_ns = 0
         self._timer = None
         self._tick_pubs = {n: node.create_publisher(String, tick_topic(n), STREAM) for n in participants}
-        from builtin_interfaces.msg import Time
         from rosgraph_msgs.msg import Clock as ClockMsg
 
-        self._clock_msg = ClockMsg
-        self._time_msg = Time
+        self._clock_due = False
         self._clock_pub = node.create_publisher(ClockMsg, "/clock", STREAM)
         self._ack_sub = node.create_subscription(String, ACK_TOPIC, self._ack_callback, STREAM, raw=True)
         self._start_timer = node.create_timer(HELLO_PERIOD_S, self._start_check, clock=self._wall)
@@ -493,6 +503,11 @@ class ClockMaster:
             return
         if t_ack == self._t_ns and name in self._awaiting:
             self._awaiting.discard(name)
+            if not self._awaiting and _PROBE is not None:
+                k = _PROBE["names"]
+                d = _PROBE.setdefault("rt", {}).setdefault(k, [0, 0.0])
+                d[0] += 1
+                d[1] += _perf() - _PROBE["tick_at"]
             if not self._awaiting:
                 self._try_advance()
 
@@ -514,26 +529,39 @@ class ClockMaster:
                 if n in self._phase and nxt.get(n) is not None and nxt[n] <= t_ns]
 
     def _begin_time(self, t_ns: int) -> None:
-        """At ``t_ns`` (plant already advanced): publish ``/clock``, run the phases of the due participants.
+        """At ``t_ns`` (plant already advanced): run the phases of the due participants (``/clock`` after the first).
 
         ``/clock`` goes out only at times some participant acts (not at the plant's own intermediate samples,
-        which carry their time in their header): every ``use_sim_time`` node wakes for each clock message.
+        which carry their time in their header): every ``use_sim_time`` tool wakes for each clock message.
         """
-        self._clock_pub.publish(self._clock_msg(clock=self._time_msg(sec=t_ns // NS_PER_S, nanosec=t_ns % NS_PER_S)))
         self._t_ns = t_ns
         self._cur_phase = -1
+        self._clock_due = True  # published right after the first phase's ticks (see _publish_clock)
         self._next_phase()
+
+    def _publish_clock(self) -> None:
+        """``/clock`` for the current time, once, right after its first ticks.
+
+        No participant reads ``/clock`` in lock-step (its time is its tick's), so the first round trip need not wait
+        for this publication; it still precedes everything of a later time (nothing advances before it).
+        """
+        if self._clock_due:
+            self._clock_due = False
+            t_ns = self._t_ns
+            self._clock_pub.publish(struct.pack("<4siI", _LE_HEADER, t_ns // NS_PER_S, t_ns % NS_PER_S))
 
     def _next_phase(self) -> None:
         due = self._due(self._t_ns)
         phases = sorted({self._phase[n] for n in due if self._phase[n] > self._cur_phase})
         if not phases:
+            self._publish_clock()
             self._cur_phase = -1
             self._schedule_next_time()
             return
         phase = phases[0]
         names = [n for n in due if self._phase[n] == phase]
         if any(n in self._outstanding for n in names):
+            self._publish_clock()
             self._lag_wait = True  # resumed by that participant's ack
             self._arm_watchdog()
             return
@@ -557,7 +585,11 @@ class ClockMaster:
             else:
                 self._outstanding[name] = self._t_ns
                 self._next[name] = self._then.get(name)  # its static schedule: known before its ack
+        self._publish_clock()
         self._awaiting = awaiting
+        if _PROBE is not None:
+            _PROBE["tick_at"] = _perf()
+            _PROBE["names"] = ",".join(sorted(awaiting))
         self.ticks += 1
         if awaiting:
             self._arm_watchdog()
@@ -653,6 +685,8 @@ class ClockMaster:
             self._schedule_next_time()
 
     def _finish(self) -> None:
+        if _PROBE is not None:
+            self.node.get_logger().warning(f"probe: {_PROBE.get('rt')} advance {_PROBE.get('advance_s')}")
         if not self.ended:
             self.ended = True
             if self.on_end:

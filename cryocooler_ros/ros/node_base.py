@@ -205,6 +205,48 @@ def check_params_files(argv: list[str], node_name: str, specs: Iterable[ParamSpe
                     raise type(exc)(f"{path}: {exc}") from None
 
 
+PROFILE_ENV = "CRYOCOOLER_PROFILE_DIR"
+_CPU_AT_START = 0.0
+
+
+def start_profile() -> Any:
+    """A running ``cProfile.Profile`` when ``$CRYOCOOLER_PROFILE_DIR`` is set (a developer aid), else None.
+
+    With ``$CRYOCOOLER_PROFILE_DIR_CPU_ONLY`` also set, only the process's CPU seconds are written (no profiler).
+    """
+    import os
+    import time
+
+    if not os.environ.get(PROFILE_ENV):
+        return None
+    global _CPU_AT_START
+    _CPU_AT_START = time.process_time()
+    if os.environ.get(PROFILE_ENV + "_CPU_ONLY"):
+        return False  # CPU seconds only, no cProfile overhead
+    import cProfile
+
+    profiler = cProfile.Profile(time.process_time)  # CPU time: waiting in spin_once is not counted
+    profiler.enable()
+    return profiler
+
+
+def stop_profile(profiler: Any, name: str) -> None:
+    """Stop ``profiler`` and dump its stats to ``$CRYOCOOLER_PROFILE_DIR/<name>-<pid>.prof`` (plus CPU seconds)."""
+    if profiler is None:
+        return
+    import os
+    import time
+
+    out = os.environ[PROFILE_ENV]
+    os.makedirs(out, exist_ok=True)
+    base = os.path.join(out, f"{name}-{os.getpid()}")
+    if profiler:
+        profiler.disable()
+        profiler.dump_stats(base + ".prof")
+    with open(base + ".cpu", "w") as f:
+        f.write(f"{time.process_time() - _CPU_AT_START:.3f}\n")  # CPU s while spinning (bring-up excluded)
+
+
 def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> int:
     """Create the node from ``factory`` and spin it until SIGINT/SIGTERM; return the process exit status.
 
@@ -238,11 +280,14 @@ def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = No
         executor.add_node(node)
         # A spin_once loop, not executor.spin(): measured here, the EventsExecutor's spin() neither fires timers
         # created before add_node nor returns on SIGINT/SIGTERM.
+        profiler = start_profile()
         try:
             while rclpy.ok():
                 executor.spin_once(timeout_sec=0.1)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
+        finally:
+            stop_profile(profiler, name)
         return 0
     finally:
         if node is not None:

@@ -62,7 +62,7 @@ plant_simulator:
       adc_full_scale_v: 2.0
       seed: 670
     simulation:
-      max_step_s: 0.5
+      max_step_s: 0.6                     # s, fast-path (ETDRK4) sub-step cap: one sub-step per 0.6 s graph advance (docs/plant_model.md, Numerics)
       max_dt_s: 3600.0
     validation:
       cooldown_input_power_w: 7.27        # paper Fig. 7

@@ -17,7 +17,7 @@ A benchmark, never a pass/fail test: every figure is measured and printed. What 
   received while the controller reports closed loop (COOLDOWN from the set-point, so it includes the gateway's
   hand-over persistence); ``bringup_first_command_s``: to the first current command of any mode.
 - ``rss_mib_per_node``: the largest VmRSS (``/proc/<pid>/status``) of each node process during the real-time run.
-- ``model_cooldown_s``: wall time of a 20-min cool-down on the plant's fast path (:meth:`Plant.advance`, RK4);
+- ``model_cooldown_s``: wall time of a 20-min cool-down on the plant's fast path (:meth:`Plant.advance`, ETDRK4);
   ``solve_ivp_cooldown_s``: the same equations through :func:`cooldown_solve_ivp` (LSODA); best of ``repeats``.
 """
 

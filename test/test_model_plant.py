@@ -218,3 +218,82 @@ def test_stroke_limit_of_the_gateway_matches_the_plant():
     plant = load_node_params(config_path("plant.yaml"), "plant_simulator", PLANT_PARAMS)
     gateway = load_node_params(config_path("tctm_gateway.yaml"), "tctm_gateway", GATEWAY_PARAMS)
     assert gateway["limits.max_stroke_m"] == plant["drive.max_stroke_m"]
+
+
+def test_phi_functions_match_the_scalar_formulas_including_a_zero_eigenvalue():
+    from cryocooler_ros.model.plant import phi_functions
+
+    z = np.array([-3.7, -0.2, 0.0, 0.5])
+    got = phi_functions(np.diag(z), 3)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        expected = [np.exp(z), (np.exp(z) - 1) / z, (np.exp(z) - 1 - z) / z**2, (np.exp(z) - 1 - z - z**2 / 2) / z**3]
+    for k, (m, e) in enumerate(zip(got, expected, strict=True)):
+        e[2] = 1.0 / math.factorial(k)  # phi_k(0) = 1/k!
+        assert np.allclose(m, np.diag(e), rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize("overrides", [{}, {"cold_tip__mount_heat_capacity_j_per_k": 0.0},
+                                       {"sensor__mount_time_constant_s": 0.0},
+                                       {"cold_tip__mount_heat_capacity_j_per_k": 0.0,
+                                        "sensor__mount_time_constant_s": 0.0}])
+def test_linear_matrix_is_the_exact_linear_part_of_the_rates(overrides):
+    # T_s and T_M (columns 2, 3) enter the rates only linearly (link, diode lag): L holds those columns exactly
+    from cryocooler_ros.model import cycle
+    from cryocooler_ros.model.plant import linear_matrix, rates
+
+    p = PARAMS.with_values(**overrides)
+    g = cycle.geometry(p)
+    lin = linear_matrix(p)
+    y = np.array([150.0, 305.0, 152.0, 151.0])
+    for j in (2, 3):
+        dy = np.zeros(4)
+        dy[j] = 0.5
+        diff = np.subtract(rates(p, g, tuple(y + dy), 1.7, 0.2), rates(p, g, tuple(y), 1.7, 0.2))
+        assert np.allclose(diff, lin[:, j] * 0.5, rtol=1e-9, atol=1e-12)
+    assert lin[1, 1] == pytest.approx(-p.hot_tip__rejection_conductance_w_per_k / p.hot_tip__heat_capacity_j_per_k)
+
+
+@pytest.mark.parametrize("overrides", [{"cold_tip__mount_heat_capacity_j_per_k": 0.0},
+                                       {"sensor__mount_time_constant_s": 0.0},
+                                       {"cold_tip__mount_heat_capacity_j_per_k": 0.0,
+                                        "sensor__mount_time_constant_s": 0.0}])
+def test_single_node_and_direct_diode_fast_path_agree_with_solve_ivp(overrides):
+    p = PARAMS.with_values(**overrides)
+    t, y = cooldown_solve_ivp(p, 1.8, 600.0, load_w=0.2, n_out=31)
+    plant = Plant(p)
+    for k in range(1, len(t)):
+        plant.advance(t[k] - t[k - 1], 1.8, 0.2)
+        for j in range(4):
+            assert plant.state[j] == pytest.approx(y[j, k], abs=5e-3)
+    t_e, _, t_s, t_m = plant.state
+    if p.cold_tip__mount_heat_capacity_j_per_k == 0.0:
+        assert t_m == pytest.approx(t_e, abs=1e-9)  # one node: the mount is the tip
+    if p.sensor__mount_time_constant_s == 0.0:
+        assert t_s == pytest.approx(t_m, abs=1e-9)  # the diode reads the mount directly
+
+
+def test_fast_path_is_accurate_at_long_sub_steps_on_a_very_stiff_cold_finger():
+    # a 100x stiffer tip-mount link (coupled mode ~2.7 ms) and a 10 ms diode, 5 s sub-steps: the linear modes are
+    # integrated exactly, so the step is ~2000x the fastest time constant and the result still matches LSODA
+    p = PARAMS.with_values(cold_tip__mount_conductance_w_per_k=100.0 * PARAMS.cold_tip__mount_conductance_w_per_k,
+                           sensor__mount_time_constant_s=0.01, simulation__max_step_s=5.0)
+    t, y = cooldown_solve_ivp(p, 1.8, 600.0, load_w=0.2, n_out=13)
+    plant = Plant(p)
+    for k in range(1, len(t)):
+        plant.advance(t[k] - t[k - 1], 1.8, 0.2)
+        for j in range(4):
+            assert plant.state[j] == pytest.approx(y[j, k], abs=5e-3)
+
+
+def test_fast_path_matrix_functions_are_computed_once_per_step_size():
+    from cryocooler_ros.model.plant import _etd_coefficients
+
+    p = PARAMS.with_values(simulation__max_step_s=0.4321)  # a sub-step no other test uses
+    plant = Plant(p, 150.0)
+    plant.advance(0.4321, 1.7, 0.0)
+    before = _etd_coefficients.cache_info()
+    for _ in range(50):
+        plant.advance(0.4321, 1.7, 0.0)
+    after = _etd_coefficients.cache_info()
+    assert after.misses == before.misses
+    assert after.hits - before.hits == 50

@@ -101,7 +101,7 @@ PLANT_PARAMS: tuple[ParamSpec, ...] = (
     _P("sensor.adc_full_scale_v", "float", 2.0, "ADC input range [0, full scale]", "V", 0.1, 20.0),
     _P("sensor.seed", "int", 670, "seed of the sensor noise generator", "", 0, 2**31 - 1),
     # --- numerics --------------------------------------------------------------------------------------------
-    _P("simulation.max_step_s", "float", 0.5, "largest internal step of the fast path", "s", 1e-3, 10.0),
+    _P("simulation.max_step_s", "float", 0.6, "largest fast-path (ETDRK4) sub-step", "s", 1e-3, 10.0),
     _P("simulation.max_dt_s", "float", 3600.0, "largest accepted advance() interval", "s", 1e-3, 1e6),
     # --- validation protocol (how the paper's experiments are re-run) ------------------------------------------
     _P("validation.cooldown_input_power_w", "float", 7.27, "cool-down input power (paper Fig. 7: 7.27 W)", "W",

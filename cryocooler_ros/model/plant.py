@@ -7,14 +7,16 @@ and the coil current through eq 1 (:mod:`.motor`) and the cycle (:mod:`.cycle`, 
 
 - Per-cycle model: one explicit update per drive cycle (``dt = 1/f``), as the paper's S-function, recording stroke,
   pressure swing, swept volume, cycle work, rejected heat, tip temperatures and input power for every cycle.
-- Fast path: classical RK4 on the same right-hand side with sub-steps of at most ``simulation.max_step_s`` and
-  a quarter of the fastest slow time constant (:func:`max_substep_s`); exact
-  for any ``dt_s`` from 1 ms to minutes (the step only splits, never grows). Checked against the per-cycle model in
-  the tests.
+- Fast path: exponential time differencing (ETDRK4, :func:`integrate`) on the same right-hand side: the constant
+  linear part (tip-mount link, diode lag, hot-tip rejection: :func:`linear_matrix`) exactly, the nonlinear rest to
+  fourth order, in sub-steps of at most ``simulation.max_step_s`` (:func:`max_substep_s`), whatever the stiffness of
+  the linear modes; the same result for any ``dt_s`` from 1 ms to minutes (the step only splits, never grows).
+  Checked against the per-cycle model and ``solve_ivp`` in the tests.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -25,11 +27,12 @@ from . import coldtip, cycle, motor, regenerator
 from .params import PlantParams
 
 __all__ = ["CycleHistory", "OperatingPoint", "Plant", "applied_current_a", "base_load_w", "check_inputs",
-           "cooldown_solve_ivp", "max_substep_s", "operating_point", "undriven_tip_k"]
+           "cooldown_solve_ivp", "integrate", "linear_matrix", "max_substep_s", "operating_point", "phi_functions",
+           "undriven_tip_k"]
 
 _MIN_K = 1.0
-#: Largest fast-path sub-step as a fraction of the fastest slow-state time constant (see :func:`max_substep_s`).
-_STEP_PER_TAU = 0.25
+#: How many (linear part, step size) pairs of fast-path matrix functions are kept (:func:`_etd_coefficients`).
+_PHI_CACHE_SIZE = 64
 
 
 @dataclass(frozen=True)
@@ -261,8 +264,8 @@ class Plant:
 
     # --- fast path ------------------------------------------------------------------------------------------
     def advance(self, dt_s: float, current_a: float, load_w: float) -> None:
-        """Advance ``dt_s`` seconds with constant coil-current amplitude (A) and load (W) (fast path, RK4); the
-        drive's over-stroke protection acts at every evaluation (:func:`rates`)."""
+        """Advance ``dt_s`` seconds with constant coil-current amplitude (A) and load (W) (fast path,
+        :func:`integrate`); the drive's over-stroke protection acts at every evaluation (:func:`rates`)."""
         check_inputs(self.params, current_a, load_w, dt_s)
         self._state = integrate(self.params, self._g, self._state, float(dt_s), float(current_a), float(load_w))
         self._time_s += float(dt_s)
@@ -324,40 +327,115 @@ class Plant:
         return v, pr
 
 
-def max_substep_s(p: PlantParams) -> float:
-    """The fast path's sub-step (s): ``simulation.max_step_s``, at most a quarter of the fastest linear time constant.
+def _linear_key(p: PlantParams) -> tuple[float, float, float, float, float, float]:
+    """The parameters that fix :func:`linear_matrix`: ``(C_H, G_rej, C_E, C_M, G_m, tau_m)`` (``C_M = 0``: one node)."""
+    return (p.hot_tip__heat_capacity_j_per_k, p.hot_tip__rejection_conductance_w_per_k,
+            p.cold_tip__heat_capacity_j_per_k, p.cold_tip__mount_heat_capacity_j_per_k,
+            p.cold_tip__mount_conductance_w_per_k, p.sensor__mount_time_constant_s)
 
-    The fastest slow-state time constants are the sensor's ``tau_m``, the hot tip's ``C_H / G_rej`` and, with the
-    two-node cold finger, the tip's and the mount's ``C / G_m``; the tip's own balance is slower (``C_E`` over the
-    leak plus the lift's temperature derivative). A quarter of the fastest keeps classical RK4 well inside its
-    stability limit (``h / tau < 2.78``) and accurate, for any caller ``dt_s``.
+
+def _linear_matrix_of(key: tuple[float, float, float, float, float, float]) -> np.ndarray:
+    c_h, g_rej, c_e, c_m, g_m, tau = key
+    lin = np.zeros((4, 4))
+    lin[1, 1] = -g_rej / c_h
+    if c_m > 0.0:
+        lin[0, 0], lin[0, 3] = -g_m / c_e, g_m / c_e
+        lin[3, 0], lin[3, 3] = g_m / c_m, -g_m / c_m
+    if tau > 0.0:
+        lin[2, 2], lin[2, 3] = -1.0 / tau, 1.0 / tau
+    else:
+        lin[2] = lin[3]
+    return lin
+
+
+def linear_matrix(p: PlantParams) -> np.ndarray:
+    """The constant linear part ``L`` (1/s, 4x4 over ``(T_E, T_C, T_s, T_M)``) of :func:`rates`, split off by the
+    fast path: the tip-mount link ``G_m (T_M - T_E)`` (two-node cold finger), the hot tip's rejection
+    ``-G_rej T_C / C_H`` and the diode lag ``(T_M - T_s) / tau_m`` (with ``tau_m = 0`` the diode row is the mount
+    row). Everything else (lift, regenerator loss, base load, rejected heat, the detector load and the constant
+    ambient terms) is the nonlinear remainder ``N(y) = rates(y) - L y``."""
+    return _linear_matrix_of(_linear_key(p))
+
+
+def phi_functions(a: np.ndarray, order: int = 3) -> list[np.ndarray]:
+    """``[e^A, phi_1(A), ..., phi_order(A)]`` for a square matrix ``A`` (``phi_k(z) = sum_j z^j / (j + k)!``), from
+    one ``scipy.linalg.expm`` of the block matrix ``[[A, I, 0, ..], [0, 0, I, ..], .., [0, .., 0]]`` whose top
+    block row they are (valid for singular ``A``)."""
+    from scipy.linalg import expm
+
+    m = a.shape[0]
+    big = np.zeros(((order + 1) * m, (order + 1) * m))
+    big[:m, :m] = a
+    for k in range(order):
+        big[k * m:(k + 1) * m, (k + 1) * m:(k + 2) * m] = np.eye(m)
+    top = expm(big)[:m]
+    return [top[:, k * m:(k + 1) * m] for k in range(order + 1)]
+
+
+@functools.lru_cache(maxsize=_PHI_CACHE_SIZE)
+def _etd_coefficients(key: tuple[float, float, float, float, float, float], h: float
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The ETDRK4 stage matrices (read-only, 4 x 8/12/20/32) for the linear part of ``key`` (:func:`_linear_key`)
+    and the step ``h`` (s), cached per ``(key, h)``; see :func:`integrate` for what they multiply."""
+    lin = _linear_matrix_of(key)
+    eye = np.eye(4)
+    e_half, phi1_half = phi_functions(0.5 * h * lin, 1)
+    e_full, phi1, phi2, phi3 = phi_functions(h * lin, 3)
+    q = 0.5 * h * phi1_half
+    d = e_half - eye
+    b1 = h * (phi1 - 3.0 * phi2 + 4.0 * phi3)
+    b2 = h * (2.0 * phi2 - 4.0 * phi3)
+    b4 = h * (4.0 * phi3 - phi2)
+    stages = (np.hstack([eye, q]),  # a on (y, f_y)
+              np.hstack([e_half, -d, q]),  # b on (y, a, f_a)
+              np.hstack([d, e_half, -2.0 * d, -q, 2.0 * q]),  # c on (y, a, b, f_y, f_b)
+              np.hstack([e_full - b1 @ lin, -b2 @ lin, -b2 @ lin, -b4 @ lin, b1, b2, b2, b4]))  # y+ on (y..c, f_y..f_c)
+    for m in stages:
+        m.setflags(write=False)
+    return stages
+
+
+def max_substep_s(p: PlantParams) -> float:
+    """The fast path's largest sub-step (s): ``simulation.max_step_s``.
+
+    The stiff modes are linear and constant (:func:`linear_matrix`: the tip-mount link, coupled mode
+    ``C_E C_M / (G_m (C_E + C_M))`` ~0.27 s, the diode lag ``tau_m`` and the hot tip's ``C_H / G_rej``); the
+    exponential integrator (:func:`integrate`) treats them exactly, so they set no step limit. The step is bounded
+    only by the accuracy of the nonlinear remainder (lift, regenerator loss, base load), which varies on the tip's own
+    time scale (tens of seconds): with the shipped 0.5 s a 1 s advance differs from 1000 x 1 ms by ~3e-8 K.
     """
-    taus = [p.hot_tip__heat_capacity_j_per_k / p.hot_tip__rejection_conductance_w_per_k]
-    if p.sensor__mount_time_constant_s > 0.0:
-        taus.append(p.sensor__mount_time_constant_s)
-    if _two_node(p):
-        g_m = p.cold_tip__mount_conductance_w_per_k
-        taus.append(p.cold_tip__mount_heat_capacity_j_per_k * p.cold_tip__heat_capacity_j_per_k
-                    / (g_m * (p.cold_tip__mount_heat_capacity_j_per_k + p.cold_tip__heat_capacity_j_per_k)))
-    return min(p.simulation__max_step_s, _STEP_PER_TAU * min(taus))
+    return p.simulation__max_step_s
 
 
 def integrate(p: PlantParams, g: cycle.Geometry, state: State, dt_s: float, current_a: float,
               load_w: float) -> State:
-    """RK4 over ``dt_s`` in equal sub-steps of at most :func:`max_substep_s`; returns the new state."""
+    """Advance ``state`` by ``dt_s`` (s) in equal sub-steps ``h`` of at most :func:`max_substep_s` with exponential
+    time differencing (ETDRK4 of Cox & Matthews 2002): the constant linear part ``L`` (:func:`linear_matrix`) is
+    integrated exactly, the remainder ``N(y) = f(y) - L y`` (``f`` = :func:`rates`) to fourth order. Per sub-step:
+
+    ``a = y + Q f(y)``, ``b = E2 y - D a + Q f(a)``, ``c = E2 a + D y - 2 D b + Q (2 f(b) - f(y))``,
+    ``y+ = E y + h [b_1 N(y) + b_2 (N(a) + N(b)) + b_4 N(c)]``
+
+    with ``E = e^{Lh}``, ``E2 = e^{Lh/2}``, ``D = E2 - I``, ``Q = (h/2) phi_1(Lh/2)``, ``b_1 = phi_1 - 3 phi_2 +
+    4 phi_3``, ``b_2 = 2 phi_2 - 4 phi_3``, ``b_4 = 4 phi_3 - phi_2`` of ``Lh`` (Cox & Matthews' stages with
+    ``Q L = D`` substituted). The matrices are cached per ``(L, h)`` (:func:`_etd_coefficients`), so a caller
+    advancing by the same ``dt_s`` again and again computes them once. Returns the new state.
+    """
     if dt_s <= 0.0:
         return state
     n = max(1, math.ceil(dt_s / max_substep_s(p) - 1e-9))
-    h = dt_s / n
-    y = state
-    for _ in range(n):
-        k1 = rates(p, g, y, current_a, load_w)
-        k2 = rates(p, g, tuple(a + 0.5 * h * b for a, b in zip(y, k1, strict=True)), current_a, load_w)
-        k3 = rates(p, g, tuple(a + 0.5 * h * b for a, b in zip(y, k2, strict=True)), current_a, load_w)
-        k4 = rates(p, g, tuple(a + h * b for a, b in zip(y, k3, strict=True)), current_a, load_w)
-        y = tuple(a + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-                  for a, b1, b2, b3, b4 in zip(y, k1, k2, k3, k4, strict=True))
-        y = (max(y[0], _MIN_K), y[1], max(y[2], _MIN_K), max(y[3], _MIN_K))
+    stage_a, stage_b, stage_c, final = _etd_coefficients(_linear_key(p), dt_s / n)
+    y = tuple(map(float, state))
+    for _ in range(n):  # vectors as tuples of floats (rates is scalar code); one matrix product per stage
+        f_y = rates(p, g, y, current_a, load_w)
+        a = tuple(stage_a.dot(y + f_y).tolist())
+        f_a = rates(p, g, a, current_a, load_w)
+        b = tuple(stage_b.dot(y + a + f_a).tolist())
+        f_b = rates(p, g, b, current_a, load_w)
+        c = tuple(stage_c.dot(y + a + b + f_y + f_b).tolist())
+        f_c = rates(p, g, c, current_a, load_w)
+        t_e, t_c, t_s, t_m = final.dot(y + a + b + c + f_y + f_a + f_b + f_c).tolist()
+        y = (max(t_e, _MIN_K), t_c, max(t_s, _MIN_K), max(t_m, _MIN_K))
     return y
 
 

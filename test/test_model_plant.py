@@ -253,19 +253,25 @@ def test_linear_matrix_is_the_exact_linear_part_of_the_rates(overrides):
     assert lin[1, 1] == pytest.approx(-p.hot_tip__rejection_conductance_w_per_k / p.hot_tip__heat_capacity_j_per_k)
 
 
+def _fast_path_tracks_solve_ivp(p, n_out: int) -> tuple[float, float, float, float]:
+    """Advance a plant from 300 K at 1.8 A, 0.2 W between the output times of ``cooldown_solve_ivp`` (600 s) and
+    check every state against LSODA to 5 mK at each; returns the final state."""
+    t, y = cooldown_solve_ivp(p, 1.8, 600.0, load_w=0.2, n_out=n_out)
+    plant = Plant(p)
+    for k in range(1, len(t)):
+        plant.advance(t[k] - t[k - 1], 1.8, 0.2)
+        for j in range(4):
+            assert plant.state[j] == pytest.approx(y[j, k], abs=5e-3)
+    return plant.state
+
+
 @pytest.mark.parametrize("overrides", [{"cold_tip__mount_heat_capacity_j_per_k": 0.0},
                                        {"sensor__mount_time_constant_s": 0.0},
                                        {"cold_tip__mount_heat_capacity_j_per_k": 0.0,
                                         "sensor__mount_time_constant_s": 0.0}])
 def test_single_node_and_direct_diode_fast_path_agree_with_solve_ivp(overrides):
     p = PARAMS.with_values(**overrides)
-    t, y = cooldown_solve_ivp(p, 1.8, 600.0, load_w=0.2, n_out=31)
-    plant = Plant(p)
-    for k in range(1, len(t)):
-        plant.advance(t[k] - t[k - 1], 1.8, 0.2)
-        for j in range(4):
-            assert plant.state[j] == pytest.approx(y[j, k], abs=5e-3)
-    t_e, _, t_s, t_m = plant.state
+    t_e, _, t_s, t_m = _fast_path_tracks_solve_ivp(p, n_out=31)
     if p.cold_tip__mount_heat_capacity_j_per_k == 0.0:
         assert t_m == pytest.approx(t_e, abs=1e-9)  # one node: the mount is the tip
     if p.sensor__mount_time_constant_s == 0.0:
@@ -277,12 +283,7 @@ def test_fast_path_is_accurate_at_long_sub_steps_on_a_very_stiff_cold_finger():
     # integrated exactly, so the step is ~2000x the fastest time constant and the result still matches LSODA
     p = PARAMS.with_values(cold_tip__mount_conductance_w_per_k=100.0 * PARAMS.cold_tip__mount_conductance_w_per_k,
                            sensor__mount_time_constant_s=0.01, simulation__max_step_s=5.0)
-    t, y = cooldown_solve_ivp(p, 1.8, 600.0, load_w=0.2, n_out=13)
-    plant = Plant(p)
-    for k in range(1, len(t)):
-        plant.advance(t[k] - t[k - 1], 1.8, 0.2)
-        for j in range(4):
-            assert plant.state[j] == pytest.approx(y[j, k], abs=5e-3)
+    _fast_path_tracks_solve_ivp(p, n_out=13)
 
 
 def test_fast_path_matrix_functions_are_computed_once_per_step_size():

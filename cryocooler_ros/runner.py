@@ -134,7 +134,7 @@ class _Recorder:
                                       self._sync)
 
     def _callback(self, topic: str):
-        from .nodes.common import _raw_items
+        from .nodes.common import raw_items
         from .nodes.tctm_gateway import typed_channel_bytes
 
         if topic == "/clock":
@@ -150,7 +150,7 @@ class _Recorder:
         def cb(data: bytes) -> None:
             self.mcap.write(topic, data, self.sim_ns)
             if topic == "/cryocooler/tm/housekeeping":
-                items = dict(_raw_items(data))
+                items = dict(raw_items(data))
                 for ch, typed in typed_channel_bytes(items):
                     self.mcap.write(f"/cryocooler/tm/{ch}", typed, self.sim_ns)
                 packet = self._parse(data)

@@ -123,6 +123,6 @@ def test_typed_channels_from_the_packet_text_are_the_published_bytes():
         items = housekeeping_items(packet)
         assert typed_channel_bytes(dict(items)) == _old_typed(packet)
         # as the recorder sees it: the items read back from the serialised packet
-        from cryocooler_ros.nodes.common import _raw_items
+        from cryocooler_ros.nodes.common import raw_items
 
-        assert typed_channel_bytes(dict(_raw_items(status_bytes("hk", items)))) == _old_typed(packet)
+        assert typed_channel_bytes(dict(raw_items(status_bytes("hk", items)))) == _old_typed(packet)

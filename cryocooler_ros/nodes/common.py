@@ -35,7 +35,7 @@ def state_message(name: str, values: Mapping[str, Any], level: bytes = Diagnosti
                   message: str = "") -> DiagnosticStatus:
     """A component state as ``diagnostic_msgs/DiagnosticStatus`` with one ``KeyValue`` per entry."""
     return DiagnosticStatus(level=level, name=name, message=message,
-                            values=[KeyValue(key=k, value=_fmt(v)) for k, v in values.items()])
+                            values=[KeyValue(key=k, value=format_value(v)) for k, v in values.items()])
 
 
 def state_bytes(name: str, values: Mapping[str, Any], level: bytes = DiagnosticStatus.OK, message: str = "",
@@ -45,7 +45,7 @@ def state_bytes(name: str, values: Mapping[str, Any], level: bytes = DiagnosticS
     The same message on the wire without building one ``KeyValue`` object per entry (the state topics are the
     bulk of the graph's traffic).
     """
-    return status_bytes(name, [(k, _fmt(v)) for k, v in values.items()], level, message, hardware_id)
+    return status_bytes(name, [(k, format_value(v)) for k, v in values.items()], level, message, hardware_id)
 
 
 _LE_HEADER = b"\x00\x01\x00\x00"  # CDR encapsulation: little-endian
@@ -137,7 +137,7 @@ def parse_temperature(data: bytes) -> tuple[int, float]:
     return sec * 1_000_000_000 + nanosec, temperature
 
 
-def _raw_items(data: bytes) -> list[tuple[str, str]]:
+def raw_items(data: bytes) -> list[tuple[str, str]]:
     """The ``(key, value)`` items of a CDR-serialised ``DiagnosticStatus``."""
     u32 = struct.Struct("<I" if data[1] == 1 else ">I").unpack_from
     pos = 5  # 4-byte encapsulation header, then the level byte
@@ -158,7 +158,8 @@ def _raw_items(data: bytes) -> list[tuple[str, str]]:
     return [(string(), string()) for _ in range(count)]
 
 
-def _fmt(value: Any) -> str:
+def format_value(value: Any) -> str:
+    """A state value as the text of its ``KeyValue`` (floats exact with ``repr``, booleans true/false)."""
     if value.__class__ is float:  # the common case first
         return "nan" if value != value else repr(value)
     if isinstance(value, bool):
@@ -168,17 +169,12 @@ def _fmt(value: Any) -> str:
     return str(value)
 
 
-def format_value(value: Any) -> str:
-    """A state value as the text of its ``KeyValue`` (floats exact with ``repr``, booleans true/false)."""
-    return _fmt(value)
-
-
 def parse_state(msg: DiagnosticStatus | bytes) -> dict[str, Any]:
     """Inverse of :func:`state_message`: numbers as float, true/false as bool, the rest as str.
 
     ``msg`` may also be the serialised message (a ``raw=True`` subscription), which skips building the objects.
     """
-    items = _raw_items(msg) if isinstance(msg, (bytes, bytearray)) else [(kv.key, kv.value) for kv in msg.values]
+    items = raw_items(msg) if isinstance(msg, (bytes, bytearray)) else [(kv.key, kv.value) for kv in msg.values]
     out: dict[str, Any] = {}
     for key, v in items:
         if v == "true" or v == "false":

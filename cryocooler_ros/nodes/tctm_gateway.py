@@ -381,7 +381,10 @@ def _typed_value(msg_type: type, text: str) -> Any:
     try:
         number = int(text) if text else 0
     except ValueError:
-        number = int(float(text))
+        try:
+            number = int(float(text))
+        except (ValueError, OverflowError):  # not a number, nan or inf: an integer channel cannot carry it
+            number = 0
     return bool(number) if msg_type is Bool else number
 
 

@@ -134,7 +134,7 @@ class _Recorder:
                                       self._sync)
 
     def _callback(self, topic: str):
-        from .nodes.common import raw_items
+        from .nodes.common import parse_items, raw_items
         from .nodes.tctm_gateway import typed_channel_bytes
 
         if topic == "/clock":
@@ -150,10 +150,10 @@ class _Recorder:
         def cb(data: bytes) -> None:
             self.mcap.write(topic, data, self.sim_ns)
             if topic == "/cryocooler/tm/housekeeping":
-                items = dict(raw_items(data))
-                for ch, typed in typed_channel_bytes(items):
+                pairs = raw_items(data)
+                for ch, typed in typed_channel_bytes(dict(pairs)):
                     self.mcap.write(f"/cryocooler/tm/{ch}", typed, self.sim_ns)
-                packet = self._parse(data)
+                packet = parse_items(pairs)
                 row = {_HK_RENAME.get(k, k): v for k, v in packet.items() if _HK_RENAME.get(k, k) in CSV_COLUMNS}
                 self.latest = packet
                 self.csv.write_row(row)

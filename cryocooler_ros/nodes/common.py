@@ -62,6 +62,7 @@ def scalar_bytes(msg_type: type, value: Any) -> bytes:
 
 
 _U32 = struct.Struct("<I").pack
+_U32_LE, _U32_BE = struct.Struct("<I"), struct.Struct(">I")
 _PAD = (b"", b"\x00", b"\x00\x00", b"\x00\x00\x00")
 _KEY_CACHE: dict[str, bytes] = {}  # key -> its CDR string (length, text, NUL): state keys repeat every message
 
@@ -139,23 +140,26 @@ def parse_temperature(data: bytes) -> tuple[int, float]:
 
 def raw_items(data: bytes) -> list[tuple[str, str]]:
     """The ``(key, value)`` items of a CDR-serialised ``DiagnosticStatus``."""
-    u32 = struct.Struct("<I" if data[1] == 1 else ">I").unpack_from
-    pos = 5  # 4-byte encapsulation header, then the level byte
-
-    def string() -> str:
-        nonlocal pos
-        pos += -(pos - 4) % 4
-        (n,) = u32(data, pos)
-        text = data[pos + 4:pos + 3 + n].decode()
-        pos += 4 + n
-        return text
-
+    u32 = (_U32_LE if data[1] == 1 else _U32_BE).unpack_from
+    pos = 5  # 4-byte encapsulation header, then the level byte (payload offsets are relative to byte 4)
     for _ in range(3):  # name, message, hardware_id
-        string()
+        pos += -(pos - 4) % 4
+        pos += 4 + u32(data, pos)[0]
     pos += -(pos - 4) % 4
     (count,) = u32(data, pos)
     pos += 4
-    return [(string(), string()) for _ in range(count)]
+    out = []
+    append = out.append
+    for _ in range(count):  # inlined (a string reader per field costs more than the rest of the parse)
+        pos += -(pos - 4) % 4
+        n = u32(data, pos)[0]
+        key = data[pos + 4:pos + 3 + n]
+        pos += 4 + n
+        pos += -(pos - 4) % 4
+        n = u32(data, pos)[0]
+        append((key.decode(), data[pos + 4:pos + 3 + n].decode()))
+        pos += 4 + n
+    return out
 
 
 def format_value(value: Any) -> str:
@@ -175,6 +179,11 @@ def parse_state(msg: DiagnosticStatus | bytes) -> dict[str, Any]:
     ``msg`` may also be the serialised message (a ``raw=True`` subscription), which skips building the objects.
     """
     items = raw_items(msg) if isinstance(msg, (bytes, bytearray)) else [(kv.key, kv.value) for kv in msg.values]
+    return parse_items(items)
+
+
+def parse_items(items: list[tuple[str, str]]) -> dict[str, Any]:
+    """:func:`parse_state` of already extracted ``(key, text)`` items."""
     out: dict[str, Any] = {}
     for key, v in items:
         if v == "true" or v == "false":

@@ -80,6 +80,8 @@ _SEVERITY = {"DIAGNOSTIC": DiagnosticStatus.OK, "ACTIVITY_LO": DiagnosticStatus.
              "INFO": DiagnosticStatus.OK, "WARNING_LO": DiagnosticStatus.WARN, "WARNING_HI": DiagnosticStatus.WARN,
              "WARN": DiagnosticStatus.WARN, "WARNING": DiagnosticStatus.WARN, "ERROR": DiagnosticStatus.ERROR,
              "FATAL": DiagnosticStatus.ERROR}
+#: Look-ahead: a script step due this close after the next housekeeping time counts as due at it (float times).
+_TICK_SLACK_S = 1e-6
 _HEALTH = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN, "ERROR": DiagnosticStatus.ERROR,
            "STALE": DiagnosticStatus.STALE}
 
@@ -108,7 +110,10 @@ class TcTmGatewayNode(Node):
         self.script = None
         if self.params["script.file"]:
             self.script = ScriptRunner(load_script(self.params["script.file"], self.dictionary))
-        self.lock = Participant(self, NAME, lockstep=self.params["lockstep"], phase=0)
+        # Look-ahead in lock-step: time goes on while the gateway works (it feeds the loop only through forwards),
+        # except at ticks it asked to block at, where it forwards to the actuators before their phase.
+        self.lock = Participant(self, NAME, lockstep=self.params["lockstep"], phase=0, blocking=False,
+                                block_request=self._wants_block)
         self._buffer: list[tuple[float, int, dict[str, Any]]] = []
         self._seen: dict[str, float] = {}
         self._sent: dict[str, dict[str, Any]] = {"controller": {}, "load_injector": {}}
@@ -125,6 +130,7 @@ class TcTmGatewayNode(Node):
         self.event_pub = self.create_publisher(DiagnosticStatus, TOPICS["events"], EVENTS)
         self.typed = {ch: self.create_publisher(t, f"/cryocooler/tm/{ch}", LATCHED if t is String else STREAM)
                       for ch, t in TYPED_CHANNELS.items()}
+        self._latched: dict[str, bytes | None] = {ch: None for ch, t in TYPED_CHANNELS.items() if t is String}
         for name, tc in self.dictionary.telecommands.items():
             if tc.kind == "none":
                 self.create_service(Trigger, f"~/{name}", self._trigger_handler(name))
@@ -183,12 +189,26 @@ class TcTmGatewayNode(Node):
         self._forward()
         self._publish_events()
 
-    def _forward(self) -> None:
+    def _unsent(self) -> dict[str, dict[str, Any]]:
+        """Per target node, the parameters whose commanded value it has not been sent (or not confirmed)."""
         targets = {"controller": {CONTROLLER_PARAMETERS[k]: v for k, v in self.core.controller_targets().items()},
                    "load_injector": {LOAD_PARAMETERS.get(k, k): v
                                      for k, v in self.core.load_injector_targets().items()}}
-        for node, values in targets.items():
-            changed = {k: v for k, v in values.items() if self._sent[node].get(k) != v}
+        return {node: {k: v for k, v in values.items() if self._sent[node].get(k) != v}
+                for node, values in targets.items()}
+
+    def _wants_block(self) -> bool:
+        """Look-ahead: must the next lock-step tick block (something to forward, or a script TC that may be due)?"""
+        if any(self._unsent().values()):
+            return True
+        if self.script is None:
+            return False
+        return self.script.may_send_by(self.lock.time_s() + self.core.tm_period_s + _TICK_SLACK_S)
+
+    def _forward(self) -> None:
+        if self.lock.in_tick and not self.lock.tick_blocks:
+            return  # a look-ahead tick nobody waits for: the next tick blocks (_wants_block) and forwards then
+        for node, changed in self._unsent().items():
             if not changed:
                 continue
             client = self.param_clients[node]
@@ -316,8 +336,17 @@ class TcTmGatewayNode(Node):
         status = status_bytes(name, items, level, message, hw)
         self.diag_pub.publish(diagnostic_array_bytes(stamp.sec * NS_PER_S + stamp.nanosec, status))
         self.hk_pub.publish(status)
+        # A typed channel goes out when someone listens (the recorder writes them from the packet itself); a
+        # latched one also whenever its value changes, so a late subscriber still gets the current value.
+        latched = self._latched
         for ch, data in typed_channel_bytes(dict(items)):
-            self.typed[ch].publish(data)
+            pub = self.typed[ch]
+            if ch in latched:
+                if latched[ch] != data or pub.get_subscription_count():
+                    latched[ch] = data
+                    pub.publish(data)
+            elif pub.get_subscription_count():
+                pub.publish(data)
 
     def _components(self, t_s: float) -> str:
         stale = self.params["components.stale_s"]

@@ -9,7 +9,7 @@ text ``kind<TAB>sender<TAB>key=value<TAB>...``, so a tick costs no per-field mes
 * The plant, once every configured participant said hello, publishes its samples for time t, then ``tick`` (t,
   phase, and ``n:<topic>`` = how many messages have been published so far on each counted topic) on
   :data:`TICK_TOPIC`, one phase after the other (the gateway's phase 0 before the actuators' phase 1, so a
-  telecommand due at t takes effect at the actuators' sample at t), and ``/clock`` right after the first ticks
+  telecommand forwarded at t takes effect at the actuators' sample at t), and ``/clock`` right after the first ticks
   (participants take their time from the tick, not from ``/clock``).
 * A participant that is due at t waits until it has received at least the announced number of messages on each
   counted topic it subscribes to, runs its work for t, then answers ``ack`` (t, phase, next wake time, and its own
@@ -20,6 +20,14 @@ text ``kind<TAB>sender<TAB>key=value<TAB>...``, so a tick costs no per-field mes
 * A *non-blocking* participant (the recorder: it consumes everything and feeds nothing back) publishes no counted
   topic and has a static schedule; time goes on while it works, and its next tick waits for its previous ack,
   so it lags by at most one of its periods while its work overlaps with the rest of the graph.
+* A *look-ahead* participant (the gateway) is non-blocking except at the ticks it asks for: each ack says
+  (``block_next``) whether its next tick must block, because it will act on the actuators then (forward a
+  telecommand or a decision). What it decides at t from telemetry therefore reaches the actuators at its next
+  tick (t + its period), a stated look-ahead; a scheduled TC due at its next tick makes that tick blocking, so it
+  still reaches the actuators' sample at its time. Its counted publications are announced by its ack (the plant
+  has that ack before its next tick), and each of its ticks delivers exactly the messages the tick announced
+  (later arrivals wait), so its work does not depend on how far it lags. At the final time it blocks, so the
+  recording ends complete.
 
 Determinism follows: what each node computes at t depends only on messages published before t, all of which it
 is known to have received. In real-time mode the same :class:`Participant` API runs work on ROS timers.
@@ -27,8 +35,10 @@ is known to have received. In real-time mode the same :class:`Participant` API r
 
 from __future__ import annotations
 
+import math
 import os
 import struct
+from collections import deque
 from collections.abc import Callable
 from time import perf_counter as _perf
 from typing import Any
@@ -130,16 +140,32 @@ class Participant:
     phase
         Order within one tick time: lower phases run first (gateway 0, actuators 1, recorder 2).
     blocking
-        False for a participant nobody waits for (it must publish no counted topic and keep a static schedule:
-        periodic tasks and wake sources that do not depend on what it receives); time goes on while it works.
+        False for a participant nobody waits for (it must keep a static schedule: periodic tasks and wake sources
+        that do not depend on what it receives); time goes on while it works.
+    block_request
+        Makes a non-blocking participant a *look-ahead* one (the gateway): called when it acknowledges a tick (and
+        in its hello), it says whether its next tick must be blocking (it will act on the actuators then). A
+        look-ahead participant may publish counted topics (announced by its ack, which the plant has before that
+        participant's next tick), and each of its ticks delivers exactly the messages announced by that tick
+        (later arrivals are held back), so its work stays deterministic while it lags. :attr:`tick_blocks` says,
+        during a tick, whether the plant waits for it at this one.
     """
 
-    def __init__(self, node: Node, name: str, *, lockstep: bool, phase: int = 1, blocking: bool = True) -> None:
+    def __init__(self, node: Node, name: str, *, lockstep: bool, phase: int = 1, blocking: bool = True,
+                 block_request: Callable[[], bool] | None = None) -> None:
+        if blocking and block_request is not None:
+            raise ValueError(f"{name}: block_request is for a non-blocking participant")
         self.node = node
         self.name = name
         self.lockstep = lockstep
         self.phase = phase
         self.blocking = blocking
+        self._block_request = block_request
+        self.tick_blocks = blocking  # look-ahead: what its last ack (or hello) requested for the next tick
+        self._limit: dict[str, float] = {}  # look-ahead: per topic, how many messages the current tick announced
+        self._delivered: dict[str, int] = {}
+        self._held: dict[str, deque] = {}
+        self._callbacks: dict[str, Callable[[Any], None]] = {}
         self.schedule = Schedule()
         self._publishers: list[CountingPublisher] = []
         self._received: dict[str, int] = {}
@@ -164,7 +190,7 @@ class Participant:
     # -- wiring -------------------------------------------------------------------------------------------
     def publisher(self, msg_type: Any, topic: str, qos: Any = STREAM) -> CountingPublisher:
         """A counted publisher (its messages are announced to the lock-step)."""
-        if self.lockstep and not self.blocking:
+        if self.lockstep and not self.blocking and self._block_request is None:
             raise ValueError(f"{self.name}: a non-blocking participant cannot announce messages")
         pub = CountingPublisher(self.node, msg_type, topic, qos)
         self._publishers.append(pub)
@@ -182,10 +208,22 @@ class Participant:
         self._received[full] = 0
         self._expected_publishers[full] = expected
         received = self._received
+        gated = self.lockstep and self._block_request is not None
+        if gated:
+            self._limit[full] = 0.0  # nothing is delivered before the first tick says how much
+            self._delivered[full] = 0
+            self._held[full] = deque()
+            self._callbacks[full] = callback
+        held, limit, delivered = self._held.get(full), self._limit, self._delivered
 
         def counted(msg: Any) -> None:
             received[full] += 1
-            callback(msg)
+            if gated and (held or received[full] > limit[full]):
+                held.append(msg)  # announced by a later tick than the one being worked on: deliver it then
+            else:
+                if gated:
+                    delivered[full] += 1
+                callback(msg)
             if self._pending is not None:
                 self._try_run_pending()
 
@@ -203,6 +241,11 @@ class Participant:
     def add_wake_source(self, next_wake: Callable[[int], int | None], on_wake: Callable[[float], None]) -> None:
         """A dynamic wake time (lock-step only; in real time the owner uses its own timers)."""
         self.schedule.add_wake_source(next_wake, on_wake)
+
+    @property
+    def in_tick(self) -> bool:
+        """True while this participant's work for a lock-step tick runs."""
+        return self._pending_t_ns is not None
 
     def time_s(self) -> float:
         """The current time: the tick being processed (lock-step) or the node clock."""
@@ -284,6 +327,10 @@ class Participant:
             then = None if nxt is None else _next_after(self.schedule, nxt + 1)
             items["blocking"] = 0
             items["then_ns"] = "" if then is None else then
+            if self._block_request is not None:
+                self.tick_blocks = bool(self._block_request())
+                items["lookahead"] = 1
+                items["block_next"] = int(self.tick_blocks)
         for pub in self._publishers:
             items["n:" + pub.topic] = pub.count
         return items
@@ -312,6 +359,11 @@ class Participant:
             for topic, n in counts.items():
                 if topic in self._received:
                     self._received[topic] = max(self._received[topic], n)
+            for topic, held in self._held.items():  # look-ahead: what arrived while joining is history too
+                self._delivered[topic] = self._received[topic]
+                self._limit[topic] = math.inf
+                while held:
+                    self._callbacks[topic](held.popleft())
         self._pending = (t_ns, counts)
         self._try_run_pending()
 
@@ -326,6 +378,8 @@ class Participant:
         self.now_ns = t_ns
         self._last_tick_ns = t_ns
         self._pending_t_ns = t_ns
+        if self._held:
+            self._deliver_announced(counts)
         try:
             self.schedule.run_due(t_ns)
         finally:
@@ -334,6 +388,17 @@ class Participant:
             self._ack_waiting = t_ns
         else:
             self._send_ack(t_ns)
+
+
+    def _deliver_announced(self, counts: dict[str, int]) -> None:
+        """Look-ahead: hand the node exactly the messages this tick announced (in order); hold back the rest."""
+        for topic, held in self._held.items():
+            n = counts.get(topic, math.inf)  # a topic no tick counts is delivered as it comes
+            self._limit[topic] = n
+            callback = self._callbacks[topic]
+            while held and self._delivered[topic] < n:
+                self._delivered[topic] += 1
+                callback(held.popleft())
 
 
 class ClockMaster:
@@ -396,6 +461,8 @@ class ClockMaster:
         self._next: dict[str, int | None] = {}
         self._then: dict[str, int | None] = {}
         self._blocking: dict[str, bool] = {}
+        self._lookahead: set[str] = set()  # non-blocking participants that may ask for a blocking next tick
+        self._block_next: dict[str, bool] = {}
         self._outstanding: dict[str, int] = {}  # non-blocking participant -> time of its unacknowledged tick
         self._lag_wait = False  # a due non-blocking participant has not acknowledged its previous tick yet
         self._peer_counts: dict[str, dict[str, int]] = {}
@@ -476,12 +543,16 @@ class ClockMaster:
         self._next[name] = int(nxt) if nxt else None
         then = items.get("then_ns", "")
         self._then[name] = int(then) if then else None
+        if "block_next" in items:
+            self._block_next[name] = items["block_next"] == "1"
         counts = counts_of(items)
         if counts != self._peer_counts.get(name):
             self._peer_counts[name] = counts
             self._recount()
         if kind == "hello":
             self._blocking[name] = items.get("blocking", "1") != "0"
+            if items.get("lookahead") == "1":
+                self._lookahead.add(name)
             if not self.started:
                 self._phase[name] = int(items["phase"])
             elif name in self.lost or name not in self._phase:
@@ -572,6 +643,7 @@ class ClockMaster:
             totals[pub.topic] = totals.get(pub.topic, 0) + pub.count
         items.update({"n:" + topic: n for topic, n in totals.items()})
         awaiting = set()
+        final = self.end_ns is not None and self._t_ns >= self.end_ns
         for name in names:
             if name in self._joining:
                 msg_items = dict(items)
@@ -580,8 +652,8 @@ class ClockMaster:
                 self._tick_pubs[name].publish(encode("plant", "tick", msg_items))
             else:
                 self._tick_pubs[name].publish(encode("plant", "tick", items))
-            if self._blocking.get(name, True):
-                awaiting.add(name)
+            if self._blocking.get(name, True) or (name in self._lookahead and (final or self._block_next.get(name))):
+                awaiting.add(name)  # a look-ahead participant blocks when it asked to, and at the end (complete TM)
             else:
                 self._outstanding[name] = self._t_ns
                 self._next[name] = self._then.get(name)  # its static schedule: known before its ack

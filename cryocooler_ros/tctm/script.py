@@ -322,6 +322,20 @@ class ScriptRunner:
         actions.append(self._finish(t, self.ok, "script completed" if self.ok else "script completed with failures"))
         return actions
 
+    def may_send_by(self, time_s: float) -> bool:
+        """Whether :meth:`step` could ask for a TC at or before ``time_s`` (a wait may end at any step: True)."""
+        if self.done:
+            return False
+        if self.pending is not None or self.start_s is None:
+            return True
+        if self.index >= len(self.script.steps):
+            return False
+        step = self.script.steps[self.index]
+        if isinstance(step, TcStep):
+            due = self.start_s + step.at_s if step.at_s is not None else self.step_start_s + step.after_s
+            return time_s >= due
+        return True
+
     def _next(self, t: float) -> None:
         self.index += 1
         self.step_start_s = t

@@ -54,6 +54,31 @@ def test_two_runs_record_identical_data(two_runs):
     assert all(0.0 <= c <= 2.2 for c in samples["current_a"])
 
 
+def test_scheduled_tc_reaches_the_controller_sample_at_its_time(two_runs):
+    """smoke_short steps the set-point to 143 K at 300 s, a controller sample time (250 x 1.2 s): the gateway blocks at
+    that tick (its look-ahead knows the script), so the sample at 300 s already uses it and the one before does not."""
+    a, _, _ = two_runs
+    s = read_csv_channels(a / "controller_samples.csv")
+    at = {round(t, 6): sp for t, sp in zip(s["time_s"], s["setpoint_k"], strict=True)}
+    assert at[298.8] == 145.0
+    assert at[300.0] == 143.0
+
+
+def test_gateway_decision_reaches_the_controller_at_its_next_tick(two_runs):
+    """The cool-down hand-over is decided by the gateway at a housekeeping time t from telemetry; the look-ahead
+    forwards it at the gateway's next tick t + 1 s (the TM period), so the first closed-loop sample is the first
+    control period at or after t + 1 s, and every sample before it is still open loop."""
+    a, _, _ = two_runs
+    hk = read_csv_channels(a / "housekeeping.csv")
+    t_handover = float(hk["time_s"][list(hk["mode"]).index("IMAGING")])
+    s = read_csv_channels(a / "controller_samples.csv")
+    times, modes = [float(t) for t in s["time_s"]], list(s["mode"])
+    first = times[modes.index("closed_loop")]
+    expected = min(t for t in times if t >= t_handover + 1.0 - 1e-9)
+    assert first == pytest.approx(expected, abs=1e-9)
+    assert all(m == "open_loop" for t, m in zip(times, modes, strict=True) if t_handover - 1.0 < t < first)
+
+
 def test_recording_has_every_topic_without_gaps(two_runs):
     a, _, _ = two_runs
     summary = mcap_summary(a / "recording.mcap")

@@ -135,6 +135,51 @@ def test_runner_timing_and_reject_policy():
     assert r.done and not r.ok
 
 
+def _predictions(script, telemetry):
+    """Run ``script`` on a 1 s grid; per tick: (what may_send_by(t) said at the previous tick, whether a TC went)."""
+    r = ScriptRunner(script)
+    out = []
+    said = r.may_send_by(0.0)  # before the start (the gateway's hello)
+    for i in range(60):
+        t = float(i)
+        sent = False
+        for a in r.run_step(t, telemetry(t), lambda c, v: result(c, True, 1)):
+            sent = sent or a.kind == "tc"
+        out.append((t, said, sent))
+        said = r.may_send_by(t + 1.0)
+    return out
+
+
+def test_may_send_by_predicts_every_scheduled_tc_exactly():
+    """The gateway's look-ahead: a tick blocks only when a TC may be due by then; for timed steps the prediction
+    is exact (True at exactly the ticks that send), never a miss."""
+    script = parse_script({"steps": [
+        {"tc": "noop", "at_s": 0},
+        {"tc": "kp", "value": 5, "at_s": 10},
+        {"tc": "ki", "value": 0.2, "after_s": 7.5},
+        {"tc": "noop"},
+    ]}, D)
+    log = _predictions(script, lambda t: {})
+    sent_at = [t for t, _, sent in log if sent]
+    assert sent_at == [0.0, 10.0, 18.0]  # 17.5 s falls between ticks: the next one sends ki and then noop
+    assert [t for t, said, _ in log if said] == sent_at
+
+
+def test_may_send_by_is_conservative_during_a_wait():
+    """A wait may end at any tick, so every tick of a wait is predicted (no TC after a wait is ever missed)."""
+    script = parse_script({"steps": [
+        {"wait": {"until": "cold_tip_k < 150", "timeout_s": 100}},
+        {"tc": "noop"},
+        {"tc": "noop", "after_s": 20},
+    ]}, D)
+    log = _predictions(script, lambda t: {"cold_tip_k": 160.0 - t})
+    sent_at = [t for t, _, sent in log if sent]
+    assert sent_at == [11.0, 31.0]
+    assert all(said for t, said, sent in log if sent)
+    assert all(said for t, said, _ in log if t <= 11.0)  # waiting: every tick
+    assert not any(said for t, said, _ in log if 11.0 < t < 31.0 or t > 31.0)  # timed, then done
+
+
 def test_runner_wait_for_and_timeout():
     script = parse_script({"steps": [
         {"wait": {"until": "cold_tip_k < 150", "for_s": 5, "timeout_s": 100}},

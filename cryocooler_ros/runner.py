@@ -184,10 +184,11 @@ class _Recorder:
 
 def _overrides(scenario: Scenario, out_dir: Path, lockstep: bool) -> Path:
     """One params file with the scenario's settings for every node (applied after config/<node>.yaml)."""
-    # In lock-step the nodes take their time from their ticks (Participant.time_s, stamp); use_sim_time keeps their
-    # ROS clocks (logs, tools) on /clock too. Measured: switching it off gains only ~5 % (one /clock delivery per node
-    # per instant), within the bench's run-to-run spread, so the ROS convention wins.
-    common: dict[str, Any] = {"lockstep": lockstep, "use_sim_time": lockstep}
+    # In lock-step each node's time is its tick's (Participant.time_s, stamp: the value /clock carries) and nothing
+    # in the nodes reads their ROS clock, so they do not subscribe to /clock (use_sim_time false): measured, that saves
+    # about a sixth of the graph's CPU (one /clock delivery per node per instant). /clock is still published for
+    # other tools (the recorder stamps with it; a user's own node sets use_sim_time as usual).
+    common: dict[str, Any] = {"lockstep": lockstep, "use_sim_time": False}
     plant: dict[str, Any] = {**common, "sim.initial_cold_tip_k": float(scenario.initial_state.cold_tip_k)}
     if lockstep:
         plant["sim.end_time_s"] = float(scenario.duration_s)

@@ -13,6 +13,7 @@ a different excitation is refused (the DT-670 curve is not valid for it).
 
 from __future__ import annotations
 
+import bisect
 import csv
 import math
 import os
@@ -78,9 +79,60 @@ class DiodeCurve:
             raise ConfigError("diode curve is not strictly decreasing after slope limiting")
         self._grid_t, self._grid_v = grid_t[::-1], grid_v[::-1]  # increasing voltage for np.interp
         self.v_min_v, self.v_max_v = float(grid_v[-1]), float(grid_v[0])
+        # scalar fast path (:meth:`_value`, :meth:`_slope`, :meth:`_interp`): the same numbers as scipy / numpy
+        self._knots: list[float] = self._spline.x.tolist()
+        self._last_interval = len(self._knots) - 2
+        self._coef: list[tuple[float, ...]] = [tuple(col) for col in self._spline.c.T.tolist()]
+        self._dcoef: list[tuple[float, ...]] = [tuple(col) for col in self._dspline.c.T.tolist()]
+        self._grid_v_list: list[float] = self._grid_v.tolist()
+        self._grid_t_list: list[float] = self._grid_t.tolist()
+
+    def _interval(self, t: float) -> int:
+        """scipy's ``PPoly`` interval for ``t`` in ``[x_0, x_n]``: ``x_i <= t < x_{i+1}``, the last one at ``x_n``."""
+        i = bisect.bisect_right(self._knots, t) - 1
+        return i if i < self._last_interval else self._last_interval
+
+    def _value(self, t: float) -> float:
+        """``self._spline(t)`` for a float ``t`` in the curve range, bit for bit: scipy's ``PPoly`` sums
+        ``c[K-1-k] s^k`` over ``k`` with the powers of ``s = t - x_i`` accumulated (not Horner)."""
+        i = self._interval(t)
+        c0, c1, c2, c3 = self._coef[i]
+        s = t - self._knots[i]
+        s2 = s * s
+        return c3 + c2 * s + c1 * s2 + c0 * (s2 * s)
+
+    def _slope(self, t: float) -> float:
+        """``self._dspline(t)`` for a float ``t`` (scipy's extrapolation outside the range, nan for nan)."""
+        knots = self._knots
+        if t < knots[0]:
+            i = 0
+        elif t >= knots[-1]:
+            i = self._last_interval
+        elif knots[0] <= t:
+            i = bisect.bisect_right(knots, t) - 1
+        else:  # nan
+            return math.nan
+        c0, c1, c2 = self._dcoef[i]
+        s = t - knots[i]
+        return c2 + c1 * s + c0 * (s * s)
+
+    def _interp(self, v_v: float) -> float:
+        """``np.interp(v_v, grid_v, grid_t)`` for a float inside the grid (numpy's formula and interval choice)."""
+        xp, fp = self._grid_v_list, self._grid_t_list
+        j = bisect.bisect_right(xp, v_v) - 1
+        if j >= len(xp) - 1 or xp[j] == v_v:
+            return fp[j]
+        slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+        return slope * (v_v - xp[j]) + fp[j]
 
     def voltage(self, t_k: float | np.ndarray) -> float | np.ndarray:
         """Diode voltage (V) at 10 uA for temperature(s) in the curve range (RangeError outside)."""
+        if isinstance(t_k, (float, int)):  # scalar fast path
+            t = float(t_k)
+            if not (math.isfinite(t) and self.t_min_k <= t <= self.t_max_k):
+                raise RangeError(f"temperature_k: {t_k!r} is outside the diode curve [{self.t_min_k:g}, "
+                                 f"{self.t_max_k:g}] K")
+            return self._value(t)
         t = np.asarray(t_k, dtype=float)
         if not np.all(np.isfinite(t)) or np.any(t < self.t_min_k) or np.any(t > self.t_max_k):
             raise RangeError(f"temperature_k: {t_k!r} is outside the diode curve [{self.t_min_k:g}, "
@@ -92,13 +144,25 @@ class DiodeCurve:
         """Temperature (K) for a voltage; ``nan`` if the voltage is non-finite or outside the curve."""
         if not math.isfinite(v_v) or v_v < self.v_min_v or v_v > self.v_max_v:
             return math.nan
-        t = float(np.interp(v_v, self._grid_v, self._grid_t))
-        for _ in range(_NEWTON_STEPS):
-            t = min(max(t - (float(self._spline(t)) - v_v) / float(self._dspline(t)), self.t_min_k), self.t_max_k)
+        v_v = float(v_v)
+        t = self._interp(v_v)
+        t_min, t_max = self.t_min_k, self.t_max_k
+        knots, coef, dcoef, last = self._knots, self._coef, self._dcoef, self._last_interval
+        for _ in range(_NEWTON_STEPS):  # t - (V(t) - v) / V'(t) with V, V' as in _value, _slope (t stays in range)
+            i = bisect.bisect_right(knots, t) - 1
+            if i > last:
+                i = last
+            c0, c1, c2, c3 = coef[i]
+            d0, d1, d2 = dcoef[i]
+            s = t - knots[i]
+            s2 = s * s
+            t = min(max(t - ((c3 + c2 * s + c1 * s2 + c0 * (s2 * s)) - v_v) / (d2 + d1 * s + d0 * s2), t_min), t_max)
         return t
 
     def sensitivity_v_per_k(self, t_k: float) -> float:
         """dV/dT (V/K) of the interpolant."""
+        if isinstance(t_k, (float, int)):
+            return self._slope(float(t_k))
         return float(self._dspline(t_k))
 
 
@@ -146,7 +210,7 @@ class DiodeSensor:
             v = self.params.sensor__adc_full_scale_v if not (math.isfinite(true_k) and true_k > 0) else (
                 0.0 if true_k > self.curve.t_max_k else self.params.sensor__adc_full_scale_v)
             return float(v)
-        v = self.temperature_to_voltage(true_k)
+        v = self.curve._value(float(true_k))  # = temperature_to_voltage(true_k), in range (checked above)
         if self.noise_enabled and self.params.sensor__noise_rms_v > 0.0:
             v += float(self._rng.normal(0.0, self.params.sensor__noise_rms_v))
         if self.lsb_v > 0.0:

@@ -12,13 +12,18 @@ and the coil current through eq 1 (:mod:`.motor`) and the cycle (:mod:`.cycle`, 
   fourth order, in sub-steps of at most ``simulation.max_step_s`` (:func:`max_substep_s`), whatever the stiffness of
   the linear modes; the same result for any ``dt_s`` from 1 ms to minutes (the step only splits, never grows).
   Checked against the per-cycle model and ``solve_ivp`` in the tests.
+- Scalar kernel (:class:`_Kernel`): :func:`rates`, :func:`operating_point` and :meth:`Plant.telemetry` run the
+  formulas of :mod:`.cycle`, :mod:`.motor`, :mod:`.regenerator` and :mod:`.coldtip` inlined on plain floats, with the
+  parameter-only sub-expressions hoisted, operation for operation (bit-identical to ``_rates_reference`` and
+  ``_operating_point_reference``, which compose the module functions and are what the tests compare against).
 """
 
 from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -117,7 +122,7 @@ def applied_current_a(p: PlantParams, g: cycle.Geometry, current_a: float, t_e_k
     """The drive's over-stroke protection: the coil current (A) applied for a command of ``current_a`` at tip
     temperatures ``t_e_k``, ``t_c_k`` (K). The stroke is proportional to the current at a given state (eq 1), so a
     command whose stroke would exceed ``drive.max_stroke_m`` is scaled down to give exactly that stroke."""
-    return _driven_core(p, g, current_a, t_e_k, t_c_k)[0]
+    return _kernel(p, g).applied_current_a(current_a, t_e_k, t_c_k)
 
 
 def _driven_core(p: PlantParams, g: cycle.Geometry, current_a: float, t_e: float, t_c: float
@@ -135,6 +140,13 @@ def _driven_core(p: PlantParams, g: cycle.Geometry, current_a: float, t_e: float
 def operating_point(p: PlantParams, current_a: float, load_w: float, t_e_k: float, t_c_k: float,
                     g: cycle.Geometry | None = None) -> OperatingPoint:
     """The full :class:`OperatingPoint` at the given current (A), load (W) and tip temperatures (K)."""
+    k = _Kernel(p, cycle.geometry(p)) if g is None else _kernel(p, g)
+    return OperatingPoint(*k.point(current_a, load_w, t_e_k, t_c_k))
+
+
+def _operating_point_reference(p: PlantParams, current_a: float, load_w: float, t_e_k: float, t_c_k: float,
+                               g: cycle.Geometry | None = None) -> OperatingPoint:
+    """:func:`operating_point` composed from the model modules (the readable form :class:`_Kernel` inlines)."""
     g = cycle.geometry(p) if g is None else g
     x, p_in, lift, gross, loss, rej, gc, mr = _core(p, g, current_a, t_e_k, t_c_k)
     n = gc.shuttle_mol_per_m * x
@@ -154,6 +166,11 @@ def operating_point(p: PlantParams, current_a: float, load_w: float, t_e_k: floa
 
 def check_inputs(p: PlantParams, current_a: float, load_w: float, dt_s: float | None = None) -> None:
     """Raise :class:`RangeError` naming the quantity if an input is non-finite or out of range."""
+    if (type(current_a) is float and 0.0 <= current_a <= p.drive__max_current_a and current_a - current_a == 0.0
+            and type(load_w) is float and 0.0 <= load_w <= p.drive__max_load_w and load_w - load_w == 0.0
+            and (dt_s is None or (type(dt_s) is float and 0.0 <= dt_s <= p.simulation__max_dt_s
+                                  and dt_s - dt_s == 0.0))):
+        return  # the common case: finite floats in range (the checks below in full otherwise)
     checks = [("current_a", current_a, 0.0, p.drive__max_current_a, "A"),
               ("load_w", load_w, 0.0, p.drive__max_load_w, "W")]
     if dt_s is not None:
@@ -181,6 +198,13 @@ def rates(p: PlantParams, g: cycle.Geometry, state: State, current_a: float, loa
     which exchanges ``G_m (T_M - T_E)`` with the tip node; the base load and the refrigeration act on the tip node;
     the diode lags the mount. With a zero mount capacity the mount is the tip (single node, load on the tip).
     """
+    return _kernel(p, g).rates(state, current_a, load_w)
+
+
+def _rates_reference(p: PlantParams, g: cycle.Geometry, state: State, current_a: float, load_w: float
+                     ) -> tuple[float, float, float, float]:
+    """:func:`rates` composed from the model modules (:func:`_driven_core`, :mod:`.coldtip`): the readable form that
+    :class:`_Kernel` inlines; kept for the tests, which require the two to agree bit for bit."""
     t_e, t_c, t_s, t_m = state
     t_e = max(t_e, _MIN_K)
     _, (_, _, lift, _, _, rej, _, _) = _driven_core(p, g, current_a, t_e, t_c)  # with the over-stroke protection
@@ -199,6 +223,157 @@ def rates(p: PlantParams, g: cycle.Geometry, state: State, current_a: float, loa
     return d_e, d_c, d_s, d_m
 
 
+class _Kernel:
+    """Scalar fast path of :func:`rates` and :func:`operating_point` for one ``(p, g)``.
+
+    The per-call work of :func:`_core` (:func:`.cycle.gas_coefficients`, :func:`.motor.stroke_response`,
+    :func:`regen_ineffectiveness`, :func:`base_load_w`, :mod:`.coldtip`) inlined on plain floats, with the
+    sub-expressions that depend only on the parameters computed once here, *as the same floating-point operations in
+    the same order*: the results are bit-identical to the composed functions (checked in
+    ``test/test_model_fastpath_scalar.py``). No dataclasses are built per call. Change the physics in the model
+    modules and here together.
+    """
+
+    def __init__(self, p: PlantParams, g: cycle.Geometry) -> None:
+        self.p, self.g = p, g
+        self.linear_key = _linear_key(p)
+        self.max_step_s = max_substep_s(p)
+        self.rates, self.applied_current_a, self.point = self._make(p, g)
+
+    def __reduce__(self) -> tuple[type[_Kernel], tuple[PlantParams, cycle.Geometry]]:
+        return _Kernel, (self.p, self.g)  # closures do not pickle: rebuild from the parameters
+
+    @staticmethod
+    def _make(p: PlantParams, g: cycle.Geometry) -> tuple[Callable[..., tuple[float, float, float, float]],
+                                                       Callable[..., float], Callable[..., tuple[float, ...]]]:
+        """``(rates, applied_current_a, point)``: :func:`rates` without ``p, g``; the applied current of
+        :func:`applied_current_a`; the :class:`OperatingPoint` fields of :func:`operating_point`, in field order."""
+        log, hypot, pi, min_k = math.log, math.hypot, math.pi, _MIN_K
+        v_c0, v_r, v_e0, n_r = g.v_c0_m3, g.v_r_m3, g.v_e0_m3, g.n_r_j_per_k
+        a_c, a_e, kappa, omega = g.area_c_m2, g.area_e_m2, g.kappa, g.omega_rad_s
+        cos_phi, sin_phi = g.cos_phi, g.sin_phi
+        a_c2 = g.area_c_m2**2
+        shuttle_num = 2.0 * g.area_e_m2 * g.kappa
+        n_r_per_mol = g.n_r_j_per_k / g.n_mol
+        spring, damping = p.motor__spring_n_per_m, p.motor__damping_n_s_per_m
+        m_w2 = p.motor__moving_mass_kg * g.omega_rad_s**2
+        force_constant = p.motor__coil_length_m * p.motor__flux_density_t
+        limit, resistance, f, cp = p.drive__max_stroke_m, p.motor__coil_resistance_ohm, p.drive__frequency_hz, \
+            p.cycle__gas_cp_j_per_mol_k
+        ntu = p.regenerator__effectiveness_model == "ntu"
+        ntu_flow = p.regenerator__film_conductance_w_per_k / (2.0 * p.drive__frequency_hz * p.cycle__gas_cp_j_per_mol_k)
+        fixed_ineff = 1.0 - p.regenerator__effectiveness
+        radiation = p.cold_tip__leak_model == "radiation"
+        t_a = p.cold_tip__ambient_k
+        sigma_ea = coldtip.STEFAN_BOLTZMANN_W_PER_M2_K4 * p.cold_tip__radiation_emissivity_area_m2
+        t_a4 = p.cold_tip__ambient_k**4
+        conductance = p.cold_tip__h_w_per_m2_k * p.cold_tip__leak_area_m2
+        two_node = _two_node(p)
+        g_m, c_e, c_m = p.cold_tip__mount_conductance_w_per_k, p.cold_tip__heat_capacity_j_per_k, \
+            p.cold_tip__mount_heat_capacity_j_per_k
+        c_h, g_rej = p.hot_tip__heat_capacity_j_per_k, p.hot_tip__rejection_conductance_w_per_k
+        tau = p.sensor__mount_time_constant_s
+        lagged = tau > 0
+
+        def rates(state: State, current_a: float, load_w: float) -> tuple[float, float, float, float]:
+            t_e, t_c, t_s, t_m = state
+            t_e = max(t_e, min_k)
+            # cycle.gas_coefficients (with regenerator.log_mean_k)
+            t_r = 0.5 * (t_c + t_e) if abs(t_c - t_e) < 1e-9 * t_c else (t_c - t_e) / log(t_c / t_e)
+            s = v_c0 / t_c + v_r / t_r + v_e0 / t_e
+            p_m = n_r / s
+            cross = p_m * a_c * a_e * kappa / s
+            k_gas = p_m * a_c2 / (t_c * s) + cross * cos_phi / t_e
+            d_gas = cross * sin_phi / (t_e * omega)
+            lift_coef = pi * cross * sin_phi / t_c
+            shuttle = shuttle_num * p_m / (n_r_per_mol * t_e)
+            # motor.stroke_response with the over-stroke protection (_driven_core)
+            imag = (damping + d_gas) * omega
+            hyp = hypot(spring + k_gas - m_w2, imag)
+            x = force_constant * current_a / hyp
+            if not x <= limit:
+                current_a = current_a * limit / x
+                x = force_constant * current_a / hyp
+            # _core: input power, lift, regenerator loss
+            p_in = 0.5 * current_a**2 * resistance + 0.5 * (damping + d_gas) * (omega * x) ** 2
+            gross = f * lift_coef * x * x
+            n = shuttle * x
+            ineff = (0.0 if n <= 0.0 else n / (n + ntu_flow)) if ntu else fixed_ineff
+            lift = gross - f * ineff * n * cp * (t_c - t_e)
+            rej = p_in + lift
+            # base_load_w and the coldtip balances
+            leak = sigma_ea * (t_a4 - t_e**4) if radiation else conductance * (t_a - t_e)
+            if two_node:
+                link = g_m * (t_m - t_e)
+                d_e = (link + leak - lift) / c_e
+                d_m = (load_w - link) / c_m
+            else:
+                d_e = (load_w + leak - lift) / c_e
+                d_m = d_e
+            d_c = (rej - g_rej * (t_c - t_a)) / c_h
+            d_s = (t_m - t_s) / tau if lagged else d_m
+            return d_e, d_c, d_s, d_m
+
+        def gas(t_c: float, t_e: float) -> tuple[float, float, float, float, float, float]:
+            """(log-mean T_r, S, p_m, cross, K_gas, D_gas) as in :func:`.cycle.gas_coefficients`."""
+            t_r = 0.5 * (t_c + t_e) if abs(t_c - t_e) < 1e-9 * t_c else (t_c - t_e) / log(t_c / t_e)
+            s = v_c0 / t_c + v_r / t_r + v_e0 / t_e
+            p_m = n_r / s
+            cross = p_m * a_c * a_e * kappa / s
+            return t_r, s, p_m, cross, p_m * a_c2 / (t_c * s) + cross * cos_phi / t_e, cross * sin_phi / (t_e * omega)
+
+        def applied_current_a(current_a: float, t_e: float, t_c: float) -> float:
+            _, _, _, _, k_gas, d_gas = gas(t_c, t_e)
+            x = force_constant * current_a / hypot(spring + k_gas - m_w2, (damping + d_gas) * omega)
+            return current_a if x <= limit else current_a * limit / x
+
+        a_e_kappa_cos, a_e_kappa_sin = g.area_e_m2 * g.kappa * g.cos_phi, g.area_e_m2 * g.kappa * g.sin_phi
+        two_a_c = 2.0 * g.area_c_m2
+        c_mat = p.regenerator__matrix_heat_capacity_j_per_k
+
+        def point(current_a: float, load_w: float, t_e: float, t_c: float) -> tuple[float, ...]:
+            t_r, s, p_m, cross, k_gas, d_gas = gas(t_c, t_e)
+            work_coef = pi * cross * sin_phi / t_e
+            lift_coef = pi * cross * sin_phi / t_c
+            p_amp = p_m / s * hypot(a_c / t_c + a_e_kappa_cos / t_e, a_e_kappa_sin / t_e)
+            shuttle = shuttle_num * p_m / (n_r_per_mol * t_e)
+            real = spring + k_gas - m_w2
+            imag = (damping + d_gas) * omega
+            x = force_constant * current_a / hypot(real, imag)
+            p_in = 0.5 * current_a**2 * resistance + 0.5 * (damping + d_gas) * (omega * x) ** 2
+            gross = f * lift_coef * x * x
+            n = shuttle * x
+            ineff = (0.0 if n <= 0.0 else n / (n + ntu_flow)) if ntu else fixed_ineff
+            loss = f * ineff * n * cp * (t_c - t_e)
+            lift = gross - loss
+            swing = (1.0 - ineff) * (n * cp * (t_c - t_e)) / c_mat  # regenerator.exchange
+            leak = sigma_ea * (t_a4 - t_e**4) if radiation else conductance * (t_a - t_e)
+            return (current_a, load_w, t_e, t_c, x, math.atan2(imag, real), k_gas, d_gas, p_m, 2.0 * p_amp * x,
+                    two_a_c * x, work_coef * x * x, (work_coef - lift_coef) * x * x, gross, loss, lift, leak, p_in,
+                    0.5 * current_a**2 * resistance, p_in + lift, t_r + 0.5 * swing, t_r - 0.5 * swing)
+
+        return rates, applied_current_a, point
+
+
+#: Fast-path kernels of recently used ``(params, geometry)`` pairs, by identity (:func:`_kernel`).
+_KERNELS: dict[tuple[int, int], _Kernel] = {}
+_KERNEL_CACHE_SIZE = 32
+
+
+def _kernel(p: PlantParams, g: cycle.Geometry) -> _Kernel:
+    """The :class:`_Kernel` of ``(p, g)`` (both frozen), cached by identity; the entry keeps both alive, so an id in
+    the cache cannot be reused by another object while it is there."""
+    key = (id(p), id(g))
+    k = _KERNELS.get(key)
+    if k is not None and k.p is p and k.g is g:
+        return k
+    k = _Kernel(p, g)
+    if len(_KERNELS) >= _KERNEL_CACHE_SIZE:
+        _KERNELS.clear()  # simple and thread-safe; a kernel is cheap to rebuild
+    _KERNELS[key] = k
+    return k
+
+
 @dataclass(frozen=True)
 class CycleHistory:
     """Per-cycle record from :meth:`Plant.advance_cycles` (arrays, one entry per 50 Hz cycle, end of cycle)."""
@@ -214,6 +389,17 @@ class CycleHistory:
     rejected_heat_w: np.ndarray
     input_power_w: np.ndarray
     lift_w: np.ndarray
+
+
+_OP_FIELDS = tuple(f.name for f in fields(OperatingPoint))
+#: ``(telemetry key, index in the OperatingPoint fields)`` of :meth:`Plant.telemetry`, in its key order.
+_TELEMETRY_FIELDS = tuple((name, _OP_FIELDS.index(name)) for name in (
+    "cold_tip_k", "hot_tip_k", "stroke_m", "input_power_w", "pressure_swing_pa", "swept_volume_m3",
+    "cycle_work_j", "net_cycle_work_j", "rejected_heat_w", "lift_w", "gross_lift_w", "regen_loss_w",
+    "leak_w", "current_a", "load_w", "mean_pressure_pa", "gas_spring_n_per_m", "copper_loss_w",
+    "regen_matrix_hot_k", "regen_matrix_cold_k"))
+_PHASE_FIELD = _OP_FIELDS.index("phase_rad")
+_CURRENT_FIELD = _OP_FIELDS.index("current_a")
 
 
 class Plant:
@@ -235,9 +421,17 @@ class Plant:
             raise RangeError(f"initial_cold_tip_k: {t0!r} is outside [{_MIN_K:g}, "
                              f"{2.0 * params.cold_tip__ambient_k:g}] K")
         self._state: State = (float(t0), float(params.cold_tip__ambient_k), float(t0), float(t0))
+        self._kernel = _Kernel(params, self._g)
         self._time_s = 0.0
         self._current_a = 0.0
         self._load_w = 0.0
+
+    def _fast(self) -> _Kernel:
+        """This plant's :class:`_Kernel` (rebuilt should ``params`` have been replaced)."""
+        k = self._kernel
+        if k.p is not self.params or k.g is not self._g:
+            k = self._kernel = _Kernel(self.params, self._g)
+        return k
 
     # --- state ----------------------------------------------------------------------------------------------
     @property
@@ -267,7 +461,7 @@ class Plant:
         """Advance ``dt_s`` seconds with constant coil-current amplitude (A) and load (W) (fast path,
         :func:`integrate`); the drive's over-stroke protection acts at every evaluation (:func:`rates`)."""
         check_inputs(self.params, current_a, load_w, dt_s)
-        self._state = integrate(self.params, self._g, self._state, float(dt_s), float(current_a), float(load_w))
+        self._state = _integrate(self._fast(), self._state, float(dt_s), float(current_a), float(load_w))
         self._time_s += float(dt_s)
         self._current_a, self._load_w = float(current_a), float(load_w)
 
@@ -279,13 +473,13 @@ class Plant:
         p = self.params
         dt = 1.0 / p.drive__frequency_hz
         check_inputs(p, current_a, load_w, dt * n)
-        g = self._g
+        fast = self._fast()
         out = np.empty((11, n))
         y = self._state
         for k in range(n):
-            op = operating_point(p, applied_current_a(p, g, current_a, max(y[0], _MIN_K), y[1]), load_w,
-                                 max(y[0], _MIN_K), y[1], g)
-            d = rates(p, g, y, current_a, load_w)
+            t_e = max(y[0], _MIN_K)
+            op = OperatingPoint(*fast.point(fast.applied_current_a(current_a, t_e, y[1]), load_w, t_e, y[1]))
+            d = fast.rates(y, current_a, load_w)
             y = tuple(a + b * dt for a, b in zip(y, d, strict=True))
             y = (max(y[0], _MIN_K), y[1], max(y[2], _MIN_K), max(y[3], _MIN_K))
             out[:, k] = (self._time_s + (k + 1) * dt, y[0], y[1], y[2], op.stroke_m, op.pressure_swing_pa,
@@ -298,21 +492,22 @@ class Plant:
     # --- outputs --------------------------------------------------------------------------------------------
     def operating_point(self) -> OperatingPoint:
         """The :class:`OperatingPoint` at the present state and last inputs."""
+        return OperatingPoint(*self._point())
+
+    def _point(self) -> tuple[float, ...]:
+        """The :class:`OperatingPoint` fields (in field order) at the present state and last inputs."""
+        k = self._fast()
         t_e, t_c, _, _ = self._state
-        applied = applied_current_a(self.params, self._g, self._current_a, max(t_e, _MIN_K), t_c)
-        return operating_point(self.params, applied, self._load_w, t_e, t_c, self._g)
+        applied = k.applied_current_a(self._current_a, max(t_e, _MIN_K), t_c)
+        return k.point(applied, self._load_w, t_e, t_c)
 
     def telemetry(self) -> dict[str, float]:
         """Present values (SI units, K): temperatures, stroke, powers, pressure swing, cycle quantities, time."""
-        op = self.operating_point()
-        tm = {k: float(getattr(op, k)) for k in (
-            "cold_tip_k", "hot_tip_k", "stroke_m", "input_power_w", "pressure_swing_pa", "swept_volume_m3",
-            "cycle_work_j", "net_cycle_work_j", "rejected_heat_w", "lift_w", "gross_lift_w", "regen_loss_w",
-            "leak_w", "current_a", "load_w", "mean_pressure_pa", "gas_spring_n_per_m", "copper_loss_w",
-            "regen_matrix_hot_k", "regen_matrix_cold_k")}
-        tm["stroke_phase_rad"] = float(op.phase_rad)
+        values = self._point()
+        tm = {name: float(values[i]) for name, i in _TELEMETRY_FIELDS}
+        tm["stroke_phase_rad"] = float(values[_PHASE_FIELD])
         tm["commanded_current_a"] = self._current_a
-        tm["stroke_limited"] = 1.0 if op.current_a < self._current_a else 0.0
+        tm["stroke_limited"] = 1.0 if values[_CURRENT_FIELD] < self._current_a else 0.0
         tm["sensor_mount_k"] = float(self._state[2])
         tm["finger_mount_k"] = float(self._state[3])
         tm["time_s"] = float(self._time_s)
@@ -421,20 +616,27 @@ def integrate(p: PlantParams, g: cycle.Geometry, state: State, dt_s: float, curr
     ``Q L = D`` substituted). The matrices are cached per ``(L, h)`` (:func:`_etd_coefficients`), so a caller
     advancing by the same ``dt_s`` again and again computes them once. Returns the new state.
     """
+    return _integrate(_kernel(p, g), state, dt_s, current_a, load_w)
+
+
+def _integrate(k: _Kernel, state: State, dt_s: float, current_a: float, load_w: float) -> State:
+    """:func:`integrate` with the kernel of ``(p, g)`` at hand."""
     if dt_s <= 0.0:
         return state
-    n = max(1, math.ceil(dt_s / max_substep_s(p) - 1e-9))
-    stage_a, stage_b, stage_c, final = _etd_coefficients(_linear_key(p), dt_s / n)
+    n = max(1, math.ceil(dt_s / k.max_step_s - 1e-9))
+    stage_a, stage_b, stage_c, final = _etd_coefficients(k.linear_key, dt_s / n)
+    dot_a, dot_b, dot_c, dot_final = stage_a.dot, stage_b.dot, stage_c.dot, final.dot
+    rates_ = k.rates
     y = tuple(map(float, state))
     for _ in range(n):  # vectors as tuples of floats (rates is scalar code); one matrix product per stage
-        f_y = rates(p, g, y, current_a, load_w)
-        a = tuple(stage_a.dot(y + f_y).tolist())
-        f_a = rates(p, g, a, current_a, load_w)
-        b = tuple(stage_b.dot(y + a + f_a).tolist())
-        f_b = rates(p, g, b, current_a, load_w)
-        c = tuple(stage_c.dot(y + a + b + f_y + f_b).tolist())
-        f_c = rates(p, g, c, current_a, load_w)
-        t_e, t_c, t_s, t_m = final.dot(y + a + b + c + f_y + f_a + f_b + f_c).tolist()
+        f_y = rates_(y, current_a, load_w)
+        a = tuple(dot_a(y + f_y).tolist())
+        f_a = rates_(a, current_a, load_w)
+        b = tuple(dot_b(y + a + f_a).tolist())
+        f_b = rates_(b, current_a, load_w)
+        c = tuple(dot_c(y + a + b + f_y + f_b).tolist())
+        f_c = rates_(c, current_a, load_w)
+        t_e, t_c, t_s, t_m = dot_final(y + a + b + c + f_y + f_a + f_b + f_c).tolist()
         y = (max(t_e, _MIN_K), t_c, max(t_s, _MIN_K), max(t_m, _MIN_K))
     return y
 

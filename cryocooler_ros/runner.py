@@ -121,8 +121,9 @@ class _Recorder:
             if topic in self._typed:
                 continue
             cb = self._callback(topic)
-            if lockstep and topic not in ("/clock",) and not topic.startswith("/cryocooler/tm/") \
-                    and topic != "/cryocooler/events" and not topic.startswith("/cryocooler/sim/"):
+            if lockstep and not topic.startswith("/cryocooler/sim/"):
+                # Counted (every publisher of these is a participant): each sync, and the final one, has every
+                # message published before it, so the recording ends complete without waiting on the wall clock.
                 self.lock.subscription(msg_type, topic, cb, raw=True)
             else:
                 from .ros.qos import STREAM
@@ -318,7 +319,6 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, realtime: bool = False, r
             packet = recorder.latest
             sim_t = float(packet.get("time_s", 0.0) or 0.0)
             if lockstep and recorder.done:
-                recorder.spin_for(0.3)
                 completed = True
                 break
             if not lockstep and time.monotonic() - t0 >= scenario.duration_s:

@@ -18,7 +18,7 @@ import pytest
 
 from cryocooler_ros.errors import RangeError
 from cryocooler_ros.model import cycle
-from cryocooler_ros.model.diode import DiodeSensor
+from cryocooler_ros.model.diode import DiodeSensor, load_curve
 from cryocooler_ros.model.params import PlantParams
 from cryocooler_ros.model.plant import (
     _MIN_K,
@@ -62,6 +62,30 @@ def curve():
     return DiodeSensor(PARAMS, curve_path=CURVE).curve
 
 
+class _Scipy:
+    """scipy's CubicHermiteSpline of the curve (knots, published voltages, limited slopes) and its derivative: the
+    reference the model's own piecewise cubic must reproduce (the model no longer imports scipy.interpolate)."""
+
+    def __init__(self, curve) -> None:
+        from scipy.interpolate import CubicHermiteSpline
+
+        t_k, v_v, _ = load_curve(CURVE)
+        self.spline = CubicHermiteSpline(t_k, v_v, curve.slopes_v_per_k)
+        self.dspline = self.spline.derivative()
+
+
+@pytest.fixture(scope="module")
+def ref(curve):
+    return _Scipy(curve)
+
+
+def test_piecewise_cubic_is_scipys_bit_for_bit(curve, ref):
+    t = np.concatenate([np.linspace(curve.t_min_k, curve.t_max_k, 20011), ref.spline.x, [-5.0, 1e3]])
+    assert np.array_equal(curve._spline.c, ref.spline.c)
+    assert np.array_equal(curve._spline(t), ref.spline(t))
+    assert np.array_equal(curve._dspline(t), ref.dspline(t))
+
+
 def _curve_points(curve) -> list[float]:
     knots = curve._spline.x.tolist()
     rng = random.Random(11)
@@ -71,18 +95,18 @@ def _curve_points(curve) -> list[float]:
     return pts
 
 
-def test_scalar_spline_and_derivative_match_scipy_at_knots_ends_and_between(curve):
+def test_scalar_spline_and_derivative_match_scipy_at_knots_ends_and_between(curve, ref):
     pts = _curve_points(curve)
     assert curve.t_min_k in pts and curve.t_max_k in pts
     for t in pts:
-        assert _close(curve.voltage(t), float(curve._spline(t)), SPLINE_REL_TOL), t
-        assert _close(curve.sensitivity_v_per_k(t), float(curve._dspline(t)), SPLINE_REL_TOL), t
-        assert _close(curve._value(t), float(curve._spline(t)), SPLINE_REL_TOL), t
+        assert _close(curve.voltage(t), float(ref.spline(t)), SPLINE_REL_TOL), t
+        assert _close(curve.sensitivity_v_per_k(t), float(ref.dspline(t)), SPLINE_REL_TOL), t
+        assert _close(curve._value(t), float(ref.spline(t)), SPLINE_REL_TOL), t
 
 
-def test_scalar_derivative_extrapolates_like_scipy_outside_the_curve(curve):
+def test_scalar_derivative_extrapolates_like_scipy_outside_the_curve(curve, ref):
     for t in (0.0, 0.5 * curve.t_min_k, 400.0, -3.0, 1e4):
-        assert _close(curve.sensitivity_v_per_k(t), float(curve._dspline(t)), SPLINE_REL_TOL), t
+        assert _close(curve.sensitivity_v_per_k(t), float(ref.dspline(t)), SPLINE_REL_TOL), t
     assert math.isnan(curve.sensitivity_v_per_k(math.nan))
 
 
@@ -105,23 +129,23 @@ def test_voltage_range_check_is_kept(curve, where):
         curve.voltage(np.array([150.0, t_k]))
 
 
-def _temperature_reference(curve, v_v: float) -> float:
-    """The inverse as scipy/numpy compute it (np.interp start, Newton on the PPoly objects)."""
+def _temperature_reference(curve, ref: _Scipy, v_v: float) -> float:
+    """The inverse as scipy/numpy compute it (np.interp start, Newton on scipy's PPoly objects)."""
     if not math.isfinite(v_v) or v_v < curve.v_min_v or v_v > curve.v_max_v:
         return math.nan
     t = float(np.interp(v_v, curve._grid_v, curve._grid_t))
     for _ in range(3):
-        t = min(max(t - (float(curve._spline(t)) - v_v) / float(curve._dspline(t)), curve.t_min_k), curve.t_max_k)
+        t = min(max(t - (float(ref.spline(t)) - v_v) / float(ref.dspline(t)), curve.t_min_k), curve.t_max_k)
     return t
 
 
-def test_inverse_matches_the_scipy_formulation_including_grid_points_and_ends(curve):
+def test_inverse_matches_the_scipy_formulation_including_grid_points_and_ends(curve, ref):
     rng = random.Random(5)
     grid_v = curve._grid_v.tolist()
     volts = grid_v[::37] + [curve.v_min_v, curve.v_max_v] + [rng.uniform(curve.v_min_v, curve.v_max_v)
                                                               for _ in range(3000)]
     for v in volts:
-        assert _close(curve.temperature(v), _temperature_reference(curve, v), SPLINE_REL_TOL), v
+        assert _close(curve.temperature(v), _temperature_reference(curve, ref, v), SPLINE_REL_TOL), v
         assert _close(curve._interp(v), float(np.interp(v, curve._grid_v, curve._grid_t)), SPLINE_REL_TOL), v
     for v in (math.nan, math.inf, curve.v_min_v * 0.99, curve.v_max_v * 1.01):
         assert math.isnan(curve.temperature(v))
@@ -129,12 +153,13 @@ def test_inverse_matches_the_scipy_formulation_including_grid_points_and_ends(cu
 
 def test_sensor_readings_match_the_scipy_formulation():
     a, b = DiodeSensor(PARAMS, curve_path=CURVE), DiodeSensor(PARAMS, curve_path=CURVE)
+    ref = _Scipy(b.curve)
     for t in np.linspace(2.0, 299.0, 400).tolist():
         r = a.read(t)
-        v = float(b.curve._spline(t)) + float(b._rng.normal(0.0, PARAMS.sensor__noise_rms_v))
+        v = float(ref.spline(t)) + float(b._rng.normal(0.0, PARAMS.sensor__noise_rms_v))
         v = min(max(round(v / b.lsb_v) * b.lsb_v, 0.0), PARAMS.sensor__adc_full_scale_v)
         assert r.voltage_v == pytest.approx(v, rel=SPLINE_REL_TOL, abs=0.0)
-        assert _close(r.temperature_k, _temperature_reference(b.curve, v), SPLINE_REL_TOL)
+        assert _close(r.temperature_k, _temperature_reference(b.curve, ref, v), SPLINE_REL_TOL)
 
 
 # --- plant kernel ---------------------------------------------------------------------------------------------

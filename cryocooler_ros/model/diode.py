@@ -21,7 +21,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import CubicHermiteSpline
 
 from ..config import config_path
 from ..errors import ConfigError, RangeError
@@ -54,6 +53,46 @@ def load_curve(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray, np
     return data[:, 0], data[:, 1], data[:, 2] * 1e-3
 
 
+class _PiecewiseCubic:
+    """A piecewise polynomial in scipy's ``PPoly`` form (``c[k, i]`` multiplies ``(t - x_i)^(K-1-k)``), evaluated as
+    ``PPoly`` does (interval ``x_i <= t < x_{i+1}``, the end ones extended; powers accumulated, not Horner), so its
+    values are scipy's bit for bit; without importing scipy.interpolate (about 0.4 s of the plant node's start)."""
+
+    def __init__(self, x: np.ndarray, c: np.ndarray) -> None:
+        self.x, self.c = x, c
+
+    @classmethod
+    def hermite(cls, x: np.ndarray, y: np.ndarray, dydx: np.ndarray) -> _PiecewiseCubic:
+        """The cubic Hermite interpolant of values ``y`` and slopes ``dydx`` at knots ``x`` (as
+        ``scipy.interpolate.CubicHermiteSpline`` builds it)."""
+        dx = np.diff(x)
+        slope = np.diff(y) / dx
+        t = (dydx[:-1] + dydx[1:] - 2 * slope) / dx
+        c = np.empty((4, len(x) - 1))
+        c[0] = t / dx
+        c[1] = (slope - dydx[:-1]) / dx - t
+        c[2] = dydx[:-1]
+        c[3] = y[:-1]
+        return cls(x, c)
+
+    def derivative(self) -> _PiecewiseCubic:
+        k = self.c.shape[0]
+        return _PiecewiseCubic(self.x, self.c[:-1] * np.arange(k - 1, 0, -1, dtype=float)[:, None])
+
+    def __call__(self, t: float | np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        i = np.clip(np.searchsorted(self.x, t, side="right") - 1, 0, len(self.x) - 2)
+        s = t - self.x[i]
+        res = np.zeros_like(s)
+        z = np.ones_like(s)
+        k = self.c.shape[0]
+        for kp in range(k):
+            res = res + self.c[k - kp - 1, i] * z
+            if kp < k - 1:
+                z = z * s
+        return res
+
+
 class DiodeCurve:
     """Monotone cubic Hermite V(T) with an exact inverse T(V) (grid + Newton)."""
 
@@ -71,7 +110,8 @@ class DiodeCurve:
                     tau = _FC_MARGIN * _FC_BOUND / math.hypot(a, b)
                     slopes[i], slopes[i + 1] = tau * a * s, tau * b * s
         self.t_min_k, self.t_max_k = float(t_k[0]), float(t_k[-1])
-        self._spline = CubicHermiteSpline(t_k, v_v, slopes)
+        self.slopes_v_per_k = slopes  # the published slopes after the monotonicity limiting
+        self._spline = _PiecewiseCubic.hermite(np.asarray(t_k, dtype=float), np.asarray(v_v, dtype=float), slopes)
         self._dspline = self._spline.derivative()
         grid_t = np.linspace(self.t_min_k, self.t_max_k, _GRID_POINTS)
         grid_v = self._spline(grid_t)

@@ -127,7 +127,7 @@ class TcTmGatewayNode(Node):
         self.lock.subscription(DiagnosticStatus, TOPICS["load_state"], self.load_callback, raw=True)
         self.diag_pub = self.lock.publisher(DiagnosticArray, TOPICS["diagnostics"])
         self.hk_pub = self.lock.publisher(DiagnosticStatus, "/cryocooler/tm/housekeeping")
-        self.event_pub = self.create_publisher(DiagnosticStatus, TOPICS["events"], EVENTS)
+        self.event_pub = self.lock.publisher(DiagnosticStatus, TOPICS["events"], EVENTS)  # counted: recorded complete
         self.typed = {ch: self.create_publisher(t, f"/cryocooler/tm/{ch}", LATCHED if t is String else STREAM)
                       for ch, t in TYPED_CHANNELS.items()}
         self._latched: dict[str, bytes | None] = {ch: None for ch, t in TYPED_CHANNELS.items() if t is String}

@@ -340,7 +340,11 @@ class Participant:
             self._hello_timer.cancel()
             return
         if self._matched():
-            self._ack_pub.publish(encode(self.name, "hello", self._ack_items(0)))
+            items = self._ack_items(0)
+            # For the plant's start: what this participant reads, and how many readers each of its writers matched.
+            items.update({"s:" + full: 1 for full, _ in self._subs})
+            items.update({"m:" + pub.topic: pub.get_subscription_count() for pub in self._publishers})
+            self._ack_pub.publish(encode(self.name, "hello", items))
         else:
             self.node.get_logger().info("lock-step: waiting for the plant and my peers to match",
                                         throttle_duration_sec=2.0)
@@ -419,7 +423,8 @@ class ClockMaster:
     rate
         Real-time factor to pace at (0: as fast as possible).
     settle_s
-        Wall time to wait after the last hello before the first tick, so late discovery cannot lose a message.
+        Wall time to wait, once every participant said hello and every counted writer matched the readers the
+        participants announced, before the first tick (one more hello period, for the last hellos' counts).
     """
 
     def __init__(
@@ -431,7 +436,7 @@ class ClockMaster:
         *,
         end_ns: int | None = None,
         rate: float = 0.0,
-        settle_s: float = 0.5,
+        settle_s: float = 0.05,
         on_end: Callable[[], None] | None = None,
         ack_timeout_s: float = 10.0,
     ) -> None:
@@ -480,10 +485,12 @@ class ClockMaster:
         from rosgraph_msgs.msg import Clock as ClockMsg
 
         self._clock_due = False
-        self._clock_pub = node.create_publisher(ClockMsg, "/clock", STREAM)
+        # Counted, so the recorder's syncs (and its final one) have every /clock published before them.
+        self._clock_pub = self.publisher(ClockMsg, "/clock", STREAM)
         self._ack_sub = node.create_subscription(String, ACK_TOPIC, self._ack_callback, STREAM, raw=True)
         self._start_timer = node.create_timer(HELLO_PERIOD_S, self._start_check, clock=self._wall)
         self._all_hello_at: int | None = None
+        self._hello_items: dict[str, dict[str, str]] = {}
 
     @property
     def t_ns(self) -> int:
@@ -516,6 +523,8 @@ class ClockMaster:
             return
         missing = [n for n in self.participants if n not in self._phase]
         unmatched = [t for t, sub in self._subs if sub.get_publisher_count() < 1]
+        if not missing and not unmatched:
+            unmatched = self._unmatched_writers()
         if missing or unmatched:
             self._all_hello_at = None
             self.node.get_logger().info(
@@ -534,6 +543,20 @@ class ClockMaster:
         self._advance(0)
         self._begin_time(0)
 
+    def _unmatched_writers(self) -> list[str]:
+        """Counted topics whose writer has not yet matched every reader the participants announced (DDS matches the
+        two sides of a pair independently; a message written before the writer side matched would be lost)."""
+        expected: dict[str, int] = {full: 1 for full, _ in self._subs}
+        for items in self._hello_items.values():
+            for key in items:
+                if key.startswith("s:"):
+                    expected[key[2:]] = expected.get(key[2:], 0) + 1
+        short = [f"{key[2:]} ({name})" for name, items in self._hello_items.items() for key, v in items.items()
+                 if key.startswith("m:") and int(v) < expected.get(key[2:], 0)]
+        short += [pub.topic for pub in self._publishers if pub.get_subscription_count() < expected.get(pub.topic, 0)]
+        short += [tick_topic(n) for n, pub in self._tick_pubs.items() if pub.get_subscription_count() < 1]
+        return short
+
     # -- acks -----------------------------------------------------------------------------------------------
     def _ack_callback(self, data: bytes) -> None:
         name, kind, items = decode(data)
@@ -550,6 +573,8 @@ class ClockMaster:
             self._peer_counts[name] = counts
             self._recount()
         if kind == "hello":
+            if not self.started:
+                self._hello_items[name] = items
             self._blocking[name] = items.get("blocking", "1") != "0"
             if items.get("lookahead") == "1":
                 self._lookahead.add(name)

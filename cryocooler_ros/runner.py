@@ -310,46 +310,50 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, realtime: bool = False, r
     from .ros.node_base import start_profile, stop_profile
 
     profiler = start_profile()
-    try:
-        sup.start_all()
-        while not stop["flag"]:
-            recorder.spin_for(0.2, until_done=lockstep)
-            if sup.poll() and not restart:
-                break
-            packet = recorder.latest
-            sim_t = float(packet.get("time_s", 0.0) or 0.0)
-            if lockstep and recorder.done:
-                completed = True
-                break
-            if not lockstep and time.monotonic() - t0 >= scenario.duration_s:
-                completed = True
-                break
-            if progress and time.monotonic() - last_print >= 2.0 and packet:
-                last_print = time.monotonic()
-                temp = packet.get("cold_tip_k")
-                temp_s = f"{temp:.2f} K" if isinstance(temp, float) and math.isfinite(temp) else "-"
-                print(f"[{time.monotonic() - t0:6.1f} s] t={sim_t:8.1f}/{scenario.duration_s:g} s  cold tip {temp_s}"
-                      f"  mode {packet.get('mode')}  health {packet.get('health')}", file=out, flush=True)
-            if time.monotonic() - t0 > limit:
-                sup.failures.append(f"timeout: the run did not finish within {limit:g} s wall time")
-                print(sup.failures[-1], file=out)
-                break
+    try:  # whatever happens, every child is stopped (and waited for) at the end
+        try:
+            sup.start_all()
+            while not stop["flag"]:
+                recorder.spin_for(0.2, until_done=lockstep)
+                if sup.poll() and not restart:
+                    break
+                packet = recorder.latest
+                sim_t = float(packet.get("time_s", 0.0) or 0.0)
+                if lockstep and recorder.done:
+                    completed = True
+                    break
+                if not lockstep and time.monotonic() - t0 >= scenario.duration_s:
+                    completed = True
+                    break
+                if progress and time.monotonic() - last_print >= 2.0 and packet:
+                    last_print = time.monotonic()
+                    temp = packet.get("cold_tip_k")
+                    temp_s = f"{temp:.2f} K" if isinstance(temp, float) and math.isfinite(temp) else "-"
+                    print(f"[{time.monotonic() - t0:6.1f} s] t={sim_t:8.1f}/{scenario.duration_s:g} s  "
+                          f"cold tip {temp_s}  mode {packet.get('mode')}  health {packet.get('health')}", file=out,
+                          flush=True)
+                if time.monotonic() - t0 > limit:
+                    sup.failures.append(f"timeout: the run did not finish within {limit:g} s wall time")
+                    print(sup.failures[-1], file=out)
+                    break
+        finally:
+            wall = time.monotonic() - t0
+            stop_profile(profiler, "recorder")
+            sup.signal_all()  # the nodes shut down while the recording is closed and post-processed
+            recorder.close()
+            if own_profile:
+                os.environ.pop(_PROFILE_ENV, None)
+            for s, h in old.items():
+                signal.signal(s, h)
+        result = RunResult(out_dir, completed, float(recorder.latest.get("time_s", 0.0) or 0.0), wall,
+                           failures=list(sup.failures))
+        if recorder.first_clock_wall is not None and recorder.done_wall is not None:
+            result.loop_wall_s = recorder.done_wall - recorder.first_clock_wall
+        result.files = {"recording": str(out_dir / "recording.mcap"), "csv": str(out_dir / "housekeeping.csv"),
+                        "samples_csv": str(out_dir / "controller_samples.csv"), "logs": str(out_dir / "logs")}
+        _post_process(scenario, result)
     finally:
-        wall = time.monotonic() - t0
-        stop_profile(profiler, "recorder")
         sup.stop_all()
-        recorder.close()
-        if own_profile:
-            os.environ.pop(_PROFILE_ENV, None)
-        for s, h in old.items():
-            signal.signal(s, h)
-    result = RunResult(out_dir, completed, float(recorder.latest.get("time_s", 0.0) or 0.0), wall,
-                       failures=list(sup.failures))
-    if recorder.first_clock_wall is not None and recorder.done_wall is not None:
-        result.loop_wall_s = recorder.done_wall - recorder.first_clock_wall
-    result.files = {"recording": str(out_dir / "recording.mcap"), "csv": str(out_dir / "housekeeping.csv"),
-                    "samples_csv": str(out_dir / "controller_samples.csv"), "logs": str(out_dir / "logs")}
-    _post_process(scenario, result)
     return result
 
 

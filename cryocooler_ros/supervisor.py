@@ -67,6 +67,7 @@ class Child:
     proc: subprocess.Popen | None = None
     log_path: Path | None = None
     restarts: int = 0
+    interrupted: bool = False  # SIGINT sent (Supervisor.signal_all)
     _log: Any = None
 
     def argv(self) -> list[str]:
@@ -100,6 +101,7 @@ class Supervisor:
             child._log.close()
         child.log_path = self.log_dir / f"{child.name}.log"
         child._log = open(child.log_path, "ab")  # noqa: SIM115 - closed in stop()
+        child.interrupted = False
         child.proc = subprocess.Popen(child.argv(), stdout=child._log, stderr=subprocess.STDOUT,
                                       stdin=subprocess.DEVNULL, start_new_session=True)
 
@@ -126,11 +128,18 @@ class Supervisor:
                 child.proc = None
         return dead
 
-    def stop_all(self, timeout_s: float = 10.0) -> dict[str, int | None]:
-        """SIGINT every child, SIGKILL what is left after ``timeout_s``; returns exit statuses."""
+    def signal_all(self) -> None:
+        """SIGINT every running child without waiting (:meth:`stop_all` waits), so they shut down while the caller
+        finishes its own work."""
         for child in self.children:
-            if child.proc is not None and child.proc.poll() is None:
+            if child.proc is not None and child.proc.poll() is None and not child.interrupted:
                 child.proc.send_signal(signal.SIGINT)
+                child.interrupted = True
+
+    def stop_all(self, timeout_s: float = 10.0) -> dict[str, int | None]:
+        """SIGINT every child (unless :meth:`signal_all` did), SIGKILL what is left after ``timeout_s``; returns exit
+        statuses."""
+        self.signal_all()
         deadline = time.monotonic() + timeout_s
         killed = False
         codes: dict[str, int | None] = {}

@@ -72,44 +72,41 @@ def _cdr_str(text: str) -> bytes:
     return _U32(len(data) + 1) + data + b"\x00"
 
 
-def _put_status(parts: list[bytes], pos: int, name: str, items: list[tuple[str, str]], level: bytes, message: str,
-                hardware_id: str) -> int:
-    """Append one ``DiagnosticStatus`` (CDR) to ``parts``; ``pos``: payload bytes already written (alignment)."""
-    parts.append(level)
-    pos += 1
-    for text in (name, message, hardware_id):
-        enc = _cdr_str(text)
-        pad = -pos % 4
-        parts.append(_PAD[pad])
-        parts.append(enc)
-        pos += pad + len(enc)
-    pad = -pos % 4
-    parts.append(_PAD[pad])
-    parts.append(_U32(len(items)))
-    pos += pad + 4
-    cache = _KEY_CACHE
-    for key, text in items:
-        enc = cache.get(key)
-        if enc is None:
-            enc = cache[key] = _cdr_str(key)
-        pad = -pos % 4
-        parts.append(_PAD[pad])
-        parts.append(enc)
-        pos += pad + len(enc)
-        enc = _cdr_str(text)
-        pad = -pos % 4
-        parts.append(_PAD[pad])
-        parts.append(enc)
-        pos += pad + len(enc)
-    return pos
+#: A CDR string's NUL plus the padding that aligns the next field to 4, by ``(text bytes + 1) % 4``.
+_TAIL = (b"\x00", b"\x00\x00\x00\x00", b"\x00\x00\x00", b"\x00\x00")
+_LEN = tuple(_U32(n) for n in range(256))  # CDR string length prefixes of short strings
+
+
+def _cdr_str_aligned(text: str) -> bytes:
+    """A CDR string starting 4-aligned, with the padding after it that 4-aligns what follows."""
+    data = text.encode()
+    n = len(data) + 1
+    return (_LEN[n] if n < 256 else _U32(n)) + data + _TAIL[n % 4]
 
 
 def status_bytes(name: str, items: list[tuple[str, str]], level: bytes = DiagnosticStatus.OK, message: str = "",
                  hardware_id: str = "") -> bytes:
-    """A ``DiagnosticStatus`` (CDR) from already formatted ``(key, value text)`` items."""
-    parts = [_LE_HEADER]
-    _put_status(parts, 0, name, items, level, message, hardware_id)
-    return b"".join(parts)
+    """A ``DiagnosticStatus`` (CDR) from already formatted ``(key, value text)`` items.
+
+    Every string starts 4-aligned (the level byte is followed by 3 padding bytes), so each one is written with the
+    padding after it, and the padding after the last one is cut off (a message ends with its last field).
+    """
+    cache = _KEY_CACHE
+    lens, tail, u32 = _LEN, _TAIL, _U32
+    parts = [_LE_HEADER, level, b"\x00\x00\x00", _cdr_str_aligned(name), _cdr_str_aligned(message),
+             _cdr_str_aligned(hardware_id), u32(len(items))]
+    append = parts.append
+    last_n = 0
+    for key, text in items:
+        enc = cache.get(key)
+        if enc is None:
+            enc = cache[key] = _cdr_str_aligned(key)
+        append(enc)
+        data = text.encode()
+        last_n = len(data) + 1
+        append((lens[last_n] if last_n < 256 else u32(last_n)) + data + tail[last_n % 4])
+    out = b"".join(parts)
+    return out[:len(out) - (-last_n % 4)] if items else out  # without items the count ends the message
 
 
 def diagnostic_array_bytes(stamp_ns: int, status: bytes, frame_id: str = "") -> bytes:

@@ -595,6 +595,9 @@ class ClockMaster:
                 del self._outstanding[name]
                 if self._lag_wait:
                     self._lag_wait = False
+                    if _PROBE is not None:
+                        _PROBE["lag"] = _PROBE.get("lag", 0.0) + _perf() - _PROBE.pop("lag_at")
+                        _PROBE["lag_n"] = _PROBE.get("lag_n", 0) + 1
                     self._next_phase()
             return
         if t_ack == self._t_ns and name in self._awaiting:
@@ -659,6 +662,8 @@ class ClockMaster:
         if any(n in self._outstanding for n in names):
             self._publish_clock()
             self._lag_wait = True  # resumed by that participant's ack
+            if _PROBE is not None:
+                _PROBE["lag_at"] = _perf()
             self._arm_watchdog()
             return
         self._cur_phase = phase
@@ -734,8 +739,15 @@ class ClockMaster:
             self._try_advance()
 
     def _try_advance(self) -> None:
-        if self._awaiting or self._lag_wait or self.ended or not self._inputs_complete():
+        if self._awaiting or self._lag_wait or self.ended:
             return
+        if not self._inputs_complete():
+            if _PROBE is not None and "inputs_at" not in _PROBE:
+                _PROBE["inputs_at"] = _perf()
+            return
+        if _PROBE is not None and "inputs_at" in _PROBE:
+            _PROBE["inputs"] = _PROBE.get("inputs", 0.0) + _perf() - _PROBE.pop("inputs_at")
+            _PROBE["inputs_n"] = _PROBE.get("inputs_n", 0) + 1
         if self._cur_phase >= 0:
             self._next_phase()
 
@@ -783,7 +795,9 @@ class ClockMaster:
 
     def _finish(self) -> None:
         if _PROBE is not None:
-            self.node.get_logger().warning(f"probe: {_PROBE.get('rt')} advance {_PROBE.get('advance_s')}")
+            self.node.get_logger().warning(
+                f"probe: {_PROBE.get('rt')} advance {_PROBE.get('advance_s')} lag-wait {_PROBE.get('lag')} "
+                f"({_PROBE.get('lag_n')}) inputs-wait {_PROBE.get('inputs')} ({_PROBE.get('inputs_n')})")
         if not self.ended:
             self.ended = True
             if self.on_end:

@@ -9,6 +9,7 @@ the post-set callback only once accepted, so the parameter server and the live c
 from __future__ import annotations
 
 import math
+import os
 import sys
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
@@ -247,12 +248,14 @@ def stop_profile(profiler: Any, name: str) -> None:
         f.write(f"{time.process_time() - _CPU_AT_START:.3f}\n")  # CPU s while spinning (bring-up excluded)
 
 
-def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> int:
+def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = None, *, fast_exit: bool = True
+             ) -> int:
     """Create the node from ``factory`` and spin it until SIGINT/SIGTERM; return the process exit status.
 
     A configuration error (bad params file, unknown or out-of-range parameter) is printed as one line naming
     the key and gives exit status 2, never a traceback. ``factory.SPECS``, if present, are checked against each
-    ``--params-file`` before rclpy starts.
+    ``--params-file`` before rclpy starts. After a clean shutdown the process ends right there (``os._exit``) unless
+    ``fast_exit`` is false (for a caller that is not a node's own process).
     """
     specs = getattr(factory, "SPECS", None)
     if specs is not None:
@@ -288,6 +291,17 @@ def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = No
             pass
         finally:
             stop_profile(profiler, name)
+        executor.shutdown()
+        node.destroy_node()
+        node = None
+        rclpy.try_shutdown()
+        rclpy.get_default_context().destroy()  # the DDS participant (and its shared memory) goes here
+        if fast_exit:
+            # ROS is shut down and every DDS entity destroyed: skip the interpreter's teardown of the imported
+            # modules (measured ~0.2 s per node, the longest part of stopping a graph).
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(0)
         return 0
     finally:
         if node is not None:

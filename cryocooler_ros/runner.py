@@ -88,7 +88,7 @@ class _Recorder:
     """In-process recorder node: MCAP of every topic, CSV of the housekeeping channels."""
 
     def __init__(self, out_dir: Path, end_s: float, lockstep: bool, topics: dict[str, type]) -> None:
-        from .nodes.common import parse_state
+        from .nodes.common import TOPICS, parse_state
         from .recording import CsvChannels, McapRecorder
         from .ros.lockstep import Participant
 
@@ -115,10 +115,11 @@ class _Recorder:
 
         # The typed TM channels are a projection of the housekeeping packet: written from each packet received
         # (the bytes the gateway publishes, nodes.tctm_gateway.typed_channel_bytes) instead of 16 more subscriptions.
+        # /diagnostics likewise (the packet's status with its time: nodes.tctm_gateway.diagnostics_bytes).
         self._typed = {f"/cryocooler/tm/{ch}": ch for ch in TYPED_CHANNELS}
         for topic, msg_type in topics.items():
             self.mcap.add_topic(topic, _type_name(msg_type))
-            if topic in self._typed:
+            if topic in self._typed or topic == TOPICS["diagnostics"]:
                 continue
             cb = self._callback(topic)
             if lockstep and not topic.startswith("/cryocooler/sim/"):
@@ -135,8 +136,8 @@ class _Recorder:
                                       self._sync)
 
     def _callback(self, topic: str):
-        from .nodes.common import parse_items, raw_items
-        from .nodes.tctm_gateway import typed_channel_bytes
+        from .nodes.common import TOPICS, parse_items, raw_items
+        from .nodes.tctm_gateway import diagnostics_bytes, typed_channel_bytes
 
         if topic == "/clock":
             def clock_cb(data: bytes) -> None:
@@ -152,7 +153,9 @@ class _Recorder:
             self.mcap.write(topic, data, self.sim_ns)
             if topic == "/cryocooler/tm/housekeeping":
                 pairs = raw_items(data)
-                for ch, typed in typed_channel_bytes(dict(pairs)):
+                texts = dict(pairs)
+                self.mcap.write(TOPICS["diagnostics"], diagnostics_bytes(texts, data), self.sim_ns)
+                for ch, typed in typed_channel_bytes(texts):
                     self.mcap.write(f"/cryocooler/tm/{ch}", typed, self.sim_ns)
                 packet = parse_items(pairs)
                 row = {_HK_RENAME.get(k, k): v for k, v in packet.items() if _HK_RENAME.get(k, k) in CSV_COLUMNS}

@@ -126,3 +126,24 @@ def test_typed_channels_from_the_packet_text_are_the_published_bytes():
         from cryocooler_ros.nodes.common import raw_items
 
         assert typed_channel_bytes(dict(raw_items(status_bytes("hk", items)))) == _old_typed(packet)
+
+
+@pytest.mark.parametrize("time_s", [0.0, 1.0, 3599.0, 86400.0, 0.333333333, 12345.6])
+def test_diagnostics_from_the_packet_are_the_serialised_array_at_the_packet_time(time_s):
+    """/diagnostics is the packet's status stamped with its time_s: what the gateway publishes and the recorder
+    writes from the packet it received (one function); here against rclpy's serialisation of the same array."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from cryocooler_ros.nodes.common import raw_items
+    from cryocooler_ros.nodes.tctm_gateway import diagnostics_bytes, housekeeping_items
+
+    packet = {"time_s": time_s, "mode": "IMAGING", "cold_tip_k": 140.01, "safe": False, "health": "OK"}
+    items = housekeeping_items(packet)
+    status = status_bytes("cryocooler/housekeeping", items, DiagnosticStatus.OK, "mode IMAGING", "stirling_cryocooler")
+    ns = round(time_s * 1e9)
+    expected = DiagnosticArray(status=[DiagnosticStatus(
+        level=DiagnosticStatus.OK, name="cryocooler/housekeeping", message="mode IMAGING",
+        hardware_id="stirling_cryocooler", values=[KeyValue(key=k, value=v) for k, v in items])])
+    expected.header.stamp.sec, expected.header.stamp.nanosec = ns // 10**9, ns % 10**9
+    raw = diagnostics_bytes(dict(raw_items(status)), status)
+    assert len(raw) == len(serialize_message(expected))  # same layout (rclpy leaves its padding bytes unset)
+    assert deserialize_message(raw, DiagnosticArray) == expected

@@ -322,24 +322,24 @@ class TcTmGatewayNode(Node):
         plant = self._states.get("plant_simulator", (0.0, {}))[1]
         for key in ("rejected_current_inputs", "rejected_load_inputs"):  # hostile inputs the plant refused
             packet[f"plant_{key}"] = int(plant.get(key, 0) or 0)
-        stamp = self.lock.stamp()
         # Telemetry nobody in the loop reads: built and published just after the lock-step ack (counted all the
         # same), so it overlaps with the next step.
-        self.lock.after_ack(lambda: self._publish_housekeeping(packet, stamp), announce=(self.diag_pub, self.hk_pub))
+        self.lock.after_ack(lambda: self._publish_housekeeping(packet), announce=(self.diag_pub, self.hk_pub))
         self._after_change()
 
-    def _publish_housekeeping(self, packet: dict[str, Any], stamp: Any) -> None:
+    def _publish_housekeeping(self, packet: dict[str, Any]) -> None:
         level = _HEALTH.get(packet["health"], DiagnosticStatus.WARN)
         items = housekeeping_items(packet)
         name, message, hw = "cryocooler/housekeeping", f"mode {packet['mode']}", "stirling_cryocooler"
         # Serialised by hand (one KeyValue object per channel costs more than the rest of the packet).
         status = status_bytes(name, items, level, message, hw)
-        self.diag_pub.publish(diagnostic_array_bytes(stamp.sec * NS_PER_S + stamp.nanosec, status))
+        texts = dict(items)
+        self.diag_pub.publish(diagnostics_bytes(texts, status))
         self.hk_pub.publish(status)
         # A typed channel goes out when someone listens (the recorder writes them from the packet itself); a
         # latched one also whenever its value changes, so a late subscriber still gets the current value.
         latched = self._latched
-        for ch, data in typed_channel_bytes(dict(items)):
+        for ch, data in typed_channel_bytes(texts):
             pub = self.typed[ch]
             if ch in latched:
                 if latched[ch] != data or pub.get_subscription_count():
@@ -426,6 +426,13 @@ def typed_channel_bytes(items: dict[str, str]) -> list[tuple[str, bytes]]:
     false.
     """
     return [(ch, scalar_bytes(t, _typed_value(t, items.get(ch, "")))) for ch, t in TYPED_CHANNELS.items()]
+
+
+def diagnostics_bytes(items: dict[str, str], status: bytes) -> bytes:
+    """The ``/diagnostics`` message (CDR ``DiagnosticArray``) of a housekeeping packet: its status, stamped with the
+    packet's ``time_s``. One function for the gateway and the recorder, which writes it from the packet it received
+    (as the typed channels), so the recorded bytes are the published ones."""
+    return diagnostic_array_bytes(round(float(items.get("time_s") or 0.0) * NS_PER_S), status)
 
 
 def _python_value(value: Any) -> Any:

@@ -171,7 +171,7 @@ class Participant:
         self._received: dict[str, int] = {}
         self._expected_publishers: dict[str, int] = {}
         self._subs: list[tuple[str, Any]] = []
-        self._pending: tuple[int, dict[str, int]] | None = None
+        self._pending: deque[tuple[int, dict[str, int]]] = deque()  # ticks received, run in order
         self._started = False
         self._last_tick_ns: int | None = None
         self._holds = 0
@@ -224,7 +224,7 @@ class Participant:
                 if gated:
                     delivered[full] += 1
                 callback(msg)
-            if self._pending is not None:
+            if self._pending:
                 self._try_run_pending()
 
         sub = self.node.create_subscription(msg_type, topic, counted, qos, raw=raw)
@@ -308,6 +308,8 @@ class Participant:
         if self._holds == 0 and self._ack_waiting is not None:
             t_ns, self._ack_waiting = self._ack_waiting, None
             self._send_ack(t_ns)
+            if self._pending:
+                self._try_run_pending()
 
     def notify_wake_changed(self) -> None:
         """Tell the plant that a wake time changed outside a tick (e.g. a pulse commanded by service)."""
@@ -331,6 +333,8 @@ class Participant:
                 self.tick_blocks = bool(self._block_request())
                 items["lookahead"] = 1
                 items["block_next"] = int(self.tick_blocks)
+                if len(self.schedule.periodic) == 1 and not self.schedule.wake_sources:
+                    items["period_ns"] = self.schedule.periodic[0].period_ns  # the plant may tick it ahead
         for pub in self._publishers:
             items["n:" + pub.topic] = pub.count
         return items
@@ -368,30 +372,32 @@ class Participant:
                 self._limit[topic] = math.inf
                 while held:
                     self._callbacks[topic](held.popleft())
-        self._pending = (t_ns, counts)
+        self._pending.append((t_ns, counts))
         self._try_run_pending()
 
     def _try_run_pending(self) -> None:
-        assert self._pending is not None
-        t_ns, counts = self._pending
+        """Run the received ticks in order, each once its announced messages are in and the previous one acked (a
+        look-ahead participant may have several queued: time goes on while it works)."""
         received = self._received
-        for topic, n in counts.items():
-            if received.get(topic, n) < n:
-                return
-        self._pending = None
-        self.now_ns = t_ns
-        self._last_tick_ns = t_ns
-        self._pending_t_ns = t_ns
-        if self._held:
-            self._deliver_announced(counts)
-        try:
-            self.schedule.run_due(t_ns)
-        finally:
-            self._pending_t_ns = None
-        if self._holds:
-            self._ack_waiting = t_ns
-        else:
-            self._send_ack(t_ns)
+        while self._pending and self._ack_waiting is None:
+            t_ns, counts = self._pending[0]
+            for topic, n in counts.items():
+                if received.get(topic, n) < n:
+                    return
+            self._pending.popleft()
+            self.now_ns = t_ns
+            self._last_tick_ns = t_ns
+            self._pending_t_ns = t_ns
+            if self._held:
+                self._deliver_announced(counts)
+            try:
+                self.schedule.run_due(t_ns)
+            finally:
+                self._pending_t_ns = None
+            if self._holds:
+                self._ack_waiting = t_ns
+            else:
+                self._send_ack(t_ns)
 
 
     def _deliver_announced(self, counts: dict[str, int]) -> None:
@@ -468,7 +474,8 @@ class ClockMaster:
         self._blocking: dict[str, bool] = {}
         self._lookahead: set[str] = set()  # non-blocking participants that may ask for a blocking next tick
         self._block_next: dict[str, bool] = {}
-        self._outstanding: dict[str, int] = {}  # non-blocking participant -> time of its unacknowledged tick
+        self._outstanding: dict[str, list[int]] = {}  # non-blocking participant -> its unacknowledged ticks' times
+        self._period: dict[str, int] = {}  # periodic look-ahead participant -> its period (ticked ahead of its acks)
         self._lag_wait = False  # a due non-blocking participant has not acknowledged its previous tick yet
         self._peer_counts: dict[str, dict[str, int]] = {}
         self._announced: dict[str, int] = {}  # topic -> messages announced by the participants' acks
@@ -562,10 +569,13 @@ class ClockMaster:
         name, kind, items = decode(data)
         if name not in self.participants:
             return
-        nxt = items.get("next_ns", "")
-        self._next[name] = int(nxt) if nxt else None
-        then = items.get("then_ns", "")
-        self._then[name] = int(then) if then else None
+        nxt, then = items.get("next_ns", ""), items.get("then_ns", "")
+        if not (kind == "ack" and len(self._outstanding.get(name, ())) > 1):
+            # (an ack of an older tick while later ones are out says nothing new about the next wake)
+            self._next[name] = int(nxt) if nxt else None
+            self._then[name] = int(then) if then else None
+        if "period_ns" in items:
+            self._period[name] = int(items["period_ns"])
         if "block_next" in items:
             self._block_next[name] = items["block_next"] == "1"
         counts = counts_of(items)
@@ -591,8 +601,11 @@ class ClockMaster:
             return
         t_ack = int(items["t_ns"])
         if name in self._outstanding:
-            if t_ack == self._outstanding[name]:
-                del self._outstanding[name]
+            pending = self._outstanding[name]
+            if t_ack == pending[0]:
+                pending.pop(0)
+                if not pending:
+                    del self._outstanding[name]
                 if self._lag_wait:
                     self._lag_wait = False
                     if _PROBE is not None:
@@ -659,7 +672,7 @@ class ClockMaster:
             return
         phase = phases[0]
         names = [n for n in due if self._phase[n] == phase]
-        if any(n in self._outstanding for n in names):
+        if self._must_wait_for_lagging(names):
             self._publish_clock()
             self._lag_wait = True  # resumed by that participant's ack
             if _PROBE is not None:
@@ -682,11 +695,15 @@ class ClockMaster:
                 self._tick_pubs[name].publish(encode("plant", "tick", msg_items))
             else:
                 self._tick_pubs[name].publish(encode("plant", "tick", items))
-            if self._blocking.get(name, True) or (name in self._lookahead and (final or self._block_next.get(name))):
+            lookahead = name in self._lookahead
+            asked = lookahead and name not in self._outstanding and self._block_next.get(name)
+            if self._blocking.get(name, True) or (lookahead and final) or asked:
                 awaiting.add(name)  # a look-ahead participant blocks when it asked to, and at the end (complete TM)
             else:
-                self._outstanding[name] = self._t_ns
-                self._next[name] = self._then.get(name)  # its static schedule: known before its ack
+                self._outstanding.setdefault(name, []).append(self._t_ns)
+                period = self._period.get(name) if lookahead else None
+                # its static schedule: known before its ack
+                self._next[name] = self._t_ns + period if period else self._then.get(name)
         self._publish_clock()
         self._awaiting = awaiting
         if _PROBE is not None:
@@ -697,6 +714,25 @@ class ClockMaster:
             self._arm_watchdog()
         else:
             self._try_advance()
+
+    def _must_wait_for_lagging(self, names: list[str]) -> bool:
+        """Before the ticks of ``names`` at the current time: must a lagging (non-blocking) participant ack first?
+
+        A recorder-like participant's next tick waits for its previous ack. A periodic look-ahead participant is
+        ticked ahead of its acks, but no actuator acts at t before the look-ahead participant has acknowledged every
+        tick before its latest one (so its request for that one is known), nor before it acknowledged that one if
+        it asked for it to block (it forwards to the actuators there).
+        """
+        for n in names:
+            if n in self._outstanding and not (n in self._lookahead and n in self._period):
+                return True
+        if not any(self._blocking.get(n, True) for n in names):
+            return False  # no actuator in this phase
+        for n in self._lookahead:
+            pending = self._outstanding.get(n)
+            if pending and (len(pending) > 1 or self._block_next.get(n, True)):
+                return True
+        return False
 
     def _arm_watchdog(self) -> None:
         """A participant that does not acknowledge within ``ack_timeout_s`` (wall) is declared lost.

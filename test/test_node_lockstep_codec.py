@@ -133,6 +133,7 @@ def test_diagnostics_from_the_packet_are_the_serialised_array_at_the_packet_time
     """/diagnostics is the packet's status stamped with its time_s: what the gateway publishes and the recorder
     writes from the packet it received (one function); here against rclpy's serialisation of the same array."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
     from cryocooler_ros.nodes.common import raw_items
     from cryocooler_ros.nodes.tctm_gateway import diagnostics_bytes, housekeeping_items
 

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Iterable
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -339,14 +340,14 @@ class TcTmGatewayNode(Node):
         # A typed channel goes out when someone listens (the recorder writes them from the packet itself); a
         # latched one also whenever its value changes, so a late subscriber still gets the current value.
         latched = self._latched
-        for ch, data in typed_channel_bytes(texts):
-            pub = self.typed[ch]
+        for ch, pub in self.typed.items():
             if ch in latched:
+                data = typed_channel_bytes(texts, (ch,))[0][1]
                 if latched[ch] != data or pub.get_subscription_count():
                     latched[ch] = data
                     pub.publish(data)
             elif pub.get_subscription_count():
-                pub.publish(data)
+                pub.publish(typed_channel_bytes(texts, (ch,))[0][1])
 
     def _components(self, t_s: float) -> str:
         stale = self.params["components.stale_s"]
@@ -417,15 +418,17 @@ def _typed_value(msg_type: type, text: str) -> Any:
     return bool(number) if msg_type is Bool else number
 
 
-def typed_channel_bytes(items: dict[str, str]) -> list[tuple[str, bytes]]:
-    """Each typed channel's message (CDR, ``/cryocooler/tm/<channel>``) from the housekeeping packet's text items.
+def typed_channel_bytes(items: dict[str, str], channels: Iterable[str] | None = None) -> list[tuple[str, bytes]]:
+    """Each typed channel's message (CDR, ``/cryocooler/tm/<channel>``) from the housekeeping packet's text items
+    (``channels``: only these, in that order; default all).
 
     One function for the gateway, which publishes them, and the recorder, which writes them into the recording
     from the housekeeping packet it received instead of subscribing to 16 more topics (a typed channel is a
     projection of the packet, so the recorded bytes are the published ones). A missing channel is NaN, 0, '' or
     false.
     """
-    return [(ch, scalar_bytes(t, _typed_value(t, items.get(ch, "")))) for ch, t in TYPED_CHANNELS.items()]
+    chosen = TYPED_CHANNELS if channels is None else {ch: TYPED_CHANNELS[ch] for ch in channels}
+    return [(ch, scalar_bytes(t, _typed_value(t, items.get(ch, "")))) for ch, t in chosen.items()]
 
 
 def diagnostics_bytes(items: dict[str, str], status: bytes) -> bytes:

@@ -498,6 +498,7 @@ class ClockMaster:
         self._start_timer = node.create_timer(HELLO_PERIOD_S, self._start_check, clock=self._wall)
         self._all_hello_at: int | None = None
         self._hello_items: dict[str, dict[str, str]] = {}
+        self._reads: dict[str, set[str]] = {}  # participant -> the counted topics it subscribes to (from its hello)
 
     @property
     def t_ns(self) -> int:
@@ -583,6 +584,7 @@ class ClockMaster:
             self._peer_counts[name] = counts
             self._recount()
         if kind == "hello":
+            self._reads[name] = {k[2:] for k in items if k.startswith("s:")}
             if not self.started:
                 self._hello_items[name] = items
             self._blocking[name] = items.get("blocking", "1") != "0"
@@ -680,21 +682,20 @@ class ClockMaster:
             self._arm_watchdog()
             return
         self._cur_phase = phase
-        items: dict[str, Any] = {"t_ns": self._t_ns, "phase": phase, "due": ",".join(names)}
+        base: dict[str, Any] = {"t_ns": self._t_ns, "phase": phase, "due": ",".join(names)}
         totals = dict(self._announced)
         for pub in self._publishers:
             totals[pub.topic] = totals.get(pub.topic, 0) + pub.count
-        items.update({"n:" + topic: n for topic, n in totals.items()})
         awaiting = set()
         final = self.end_ns is not None and self._t_ns >= self.end_ns
         for name in names:
+            reads = self._reads.get(name)  # a tick announces only what its participant reads
+            items = dict(base)
+            items.update({"n:" + topic: n for topic, n in totals.items() if reads is None or topic in reads})
             if name in self._joining:
-                msg_items = dict(items)
-                msg_items["join"] = name
+                items["join"] = name
                 self._joining.discard(name)
-                self._tick_pubs[name].publish(encode("plant", "tick", msg_items))
-            else:
-                self._tick_pubs[name].publish(encode("plant", "tick", items))
+            self._tick_pubs[name].publish(encode("plant", "tick", items))
             lookahead = name in self._lookahead
             asked = lookahead and name not in self._outstanding and self._block_next.get(name)
             if self._blocking.get(name, True) or (lookahead and final) or asked:

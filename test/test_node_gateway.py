@@ -282,3 +282,20 @@ def test_health_checks_trip_after_persistence_and_recover(graph):
     p = g.packet()
     assert p["mode"] == "OFF" and p["health"] == "OK" and not p["tripped_checks"], p
     assert "SAFE_ENTERED" not in g.event_names(ev1)  # a health check never moves OFF to SAFE
+
+
+def test_typed_tm_channels_reach_their_subscribers_and_a_late_one_gets_the_latched_mode(graph):
+    """Typed channels go out when subscribed (every packet) and the latched String ones whenever they change, so a
+    subscriber joining late still receives the current mode; their values are the packet's."""
+    from std_msgs.msg import String
+
+    from cryocooler_ros.ros.qos import LATCHED
+
+    g = graph()
+    cold = g.client.subscribe(Float64, "/cryocooler/tm/cold_tip_k")
+    n = len(g.hk)
+    g.until(lambda: len(cold) >= 3 and len(g.hk) >= n + 3, "typed cold_tip_k messages")
+    assert all(abs(m.data - WARM_K) < 0.5 for m in cold[-2:])  # the stand-in sensor's temperature
+    late = g.client.subscribe(String, "/cryocooler/tm/mode", LATCHED)  # the mode has not changed for a while
+    g.until(lambda: bool(late), "latched mode for a late subscriber")
+    assert late[0].data == g.packet()["mode"]

@@ -40,6 +40,7 @@ CSV_COLUMNS = ("time_s", "sequence", "mode", "controller_mode", "cold_tip_k", "s
 #: Per-sample channels of the controller state (one row per control period), for step metrics finer than 1 Hz.
 SAMPLE_COLUMNS = ("time_s", "measurement_k", "setpoint_k", "filtered_setpoint_k", "current_a", "error_k",
                   "p_term", "i_term", "mode", "structure", "saturated", "antiwindup_active", "stale")
+_SAMPLE_KEYS = frozenset(SAMPLE_COLUMNS)
 SYNC_PERIOD_S = 10.0
 _HK_RENAME = {"power_w": "input_power_w"}
 
@@ -162,8 +163,7 @@ class _Recorder:
                 self.latest = packet
                 self.csv.write_row(row)
             elif topic == "/cryocooler/controller/state":
-                state = self._parse(data)
-                self.samples.write_row({k: v for k, v in state.items() if k in SAMPLE_COLUMNS})
+                self.samples.write_row(self._parse(data, _SAMPLE_KEYS))
         return cb
 
     def _sync(self, t_s: float) -> None:

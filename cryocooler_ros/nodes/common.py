@@ -135,8 +135,9 @@ def parse_temperature(data: bytes) -> tuple[int, float]:
     return sec * 1_000_000_000 + nanosec, temperature
 
 
-def raw_items(data: bytes) -> list[tuple[str, str]]:
-    """The ``(key, value)`` items of a CDR-serialised ``DiagnosticStatus``."""
+def raw_items(data: bytes, keys: frozenset[bytes] | None = None) -> list[tuple[str, str]]:
+    """The ``(key, value)`` items of a CDR-serialised ``DiagnosticStatus`` (only those whose UTF-8 key is in
+    ``keys``, if given: the others are skipped without decoding)."""
     u32 = (_U32_LE if data[1] == 1 else _U32_BE).unpack_from
     pos = 5  # 4-byte encapsulation header, then the level byte (payload offsets are relative to byte 4)
     for _ in range(3):  # name, message, hardware_id
@@ -154,7 +155,8 @@ def raw_items(data: bytes) -> list[tuple[str, str]]:
         pos += 4 + n
         pos += -(pos - 4) % 4
         n = u32(data, pos)[0]
-        append((key.decode(), data[pos + 4:pos + 3 + n].decode()))
+        if keys is None or key in keys:
+            append((key.decode(), data[pos + 4:pos + 3 + n].decode()))
         pos += 4 + n
     return out
 
@@ -170,12 +172,24 @@ def format_value(value: Any) -> str:
     return str(value)
 
 
-def parse_state(msg: DiagnosticStatus | bytes) -> dict[str, Any]:
-    """Inverse of :func:`state_message`: numbers as float, true/false as bool, the rest as str.
+_ENCODED_KEYS: dict[frozenset[str], frozenset[bytes]] = {}  # parse_state's key sets as UTF-8 (they repeat)
+
+
+def parse_state(msg: DiagnosticStatus | bytes, keys: frozenset[str] | None = None) -> dict[str, Any]:
+    """Inverse of :func:`state_message`: numbers as float, true/false as bool, the rest as str (only ``keys``, if
+    given).
 
     ``msg`` may also be the serialised message (a ``raw=True`` subscription), which skips building the objects.
     """
-    items = raw_items(msg) if isinstance(msg, (bytes, bytearray)) else [(kv.key, kv.value) for kv in msg.values]
+    if isinstance(msg, (bytes, bytearray)):
+        encoded = None
+        if keys is not None:
+            encoded = _ENCODED_KEYS.get(keys)
+            if encoded is None:
+                encoded = _ENCODED_KEYS[keys] = frozenset(k.encode() for k in keys)
+        items = raw_items(msg, encoded)
+    else:
+        items = [(kv.key, kv.value) for kv in msg.values if keys is None or kv.key in keys]
     return parse_items(items)
 
 

@@ -81,6 +81,12 @@ _SEVERITY = {"DIAGNOSTIC": DiagnosticStatus.OK, "ACTIVITY_LO": DiagnosticStatus.
              "INFO": DiagnosticStatus.OK, "WARNING_LO": DiagnosticStatus.WARN, "WARNING_HI": DiagnosticStatus.WARN,
              "WARN": DiagnosticStatus.WARN, "WARNING": DiagnosticStatus.WARN, "ERROR": DiagnosticStatus.ERROR,
              "FATAL": DiagnosticStatus.ERROR}
+#: The fields of each component state the gateway uses (the rest is not parsed).
+_CONTROLLER_KEYS = frozenset({"time_s", "filtered_setpoint_k", "current_a", "saturated", "mode", "structure", "kp",
+                              "ki", "filter_a", "setpoint_k"})
+_PLANT_KEYS = frozenset({"time_s", "input_power_w", "stroke_m", "current_a", "rejected_current_inputs",
+                         "rejected_load_inputs"})
+_LOAD_KEYS = frozenset({"time_s", "load_w"})
 #: Look-ahead: a script step due this close after the next housekeeping time counts as due at it (float times).
 _TICK_SLACK_S = 1e-6
 _HEALTH = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN, "ERROR": DiagnosticStatus.ERROR,
@@ -269,19 +275,19 @@ class TcTmGatewayNode(Node):
         self._sample(t, 0, {"cold_tip_k": k, "sensor_valid": math.isfinite(k)}, "plant_simulator")
 
     def controller_callback(self, msg: DiagnosticStatus) -> None:
-        s = parse_state(msg)
+        s = parse_state(msg, _CONTROLLER_KEYS)
         values = {"filtered_setpoint_k": s.get("filtered_setpoint_k"), "current_a": s.get("current_a"),
                   "saturated": s.get("saturated")}
         self._sample(float(s.get("time_s", self.lock.time_s())), 1, values, "controller", s)
 
     def plant_callback(self, msg: DiagnosticStatus) -> None:
-        s = parse_state(msg)
+        s = parse_state(msg, _PLANT_KEYS)
         self._sample(float(s.get("time_s", self.lock.time_s())), 2,
                      {"power_w": s.get("input_power_w"), "stroke_m": s.get("stroke_m"),
                       "drive_current_a": s.get("current_a")}, "plant_simulator", s)
 
     def load_callback(self, msg: DiagnosticStatus) -> None:
-        s = parse_state(msg)
+        s = parse_state(msg, _LOAD_KEYS)
         self._sample(float(s.get("time_s", self.lock.time_s())), 3, {"load_w": s.get("load_w")}, "load_injector")
 
     # -- periodic ------------------------------------------------------------------------------------------------

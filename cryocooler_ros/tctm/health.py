@@ -364,6 +364,8 @@ class HealthMonitor:
 
 def finite_or_none(value: Any) -> float | None:
     """``float(value)`` if it is a finite real number (not a bool), else ``None``."""
+    if value.__class__ is float:  # the common case first
+        return value if value - value == 0.0 else None
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         return None
     try:

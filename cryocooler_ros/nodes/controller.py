@@ -23,7 +23,7 @@ from ..errors import RangeError
 from ..paramspec import ParamSpec
 from ..ros.lockstep import Participant
 from ..ros.node_base import SpecParameters, run_node
-from .common import KELVIN_OFFSET, LOCKSTEP_SPEC, TOPICS, parse_temperature, state_bytes
+from .common import KELVIN_OFFSET, LOCKSTEP_SPEC, TOPICS, parse_temperature, scalar_bytes, state_bytes
 
 NAME = "controller"
 
@@ -114,13 +114,16 @@ class ControllerNode(Node):
         measurement = self._latest_k if self._fresh else None
         self._fresh = False
         current_a = self.core.update(measurement)
-        self.cmd_pub.publish(Float64(data=current_a))
+        self.cmd_pub.publish(scalar_bytes(Float64, float(current_a)))
         state = self.core.state()
         state["rejected_samples"] = self.rejected_samples
         state["time_s"] = t_s
+        # The state is telemetry nobody in the loop waits for: serialised and published after the ack.
+        self.lock.after_ack(lambda: self._publish_state(state), announce=(self.state_pub,))
+
+    def _publish_state(self, state: dict[str, Any]) -> None:
         level = DiagnosticStatus.WARN if state["stale"] or state["saturated"] else DiagnosticStatus.OK
-        msg = state_bytes(NAME, state, level, "stale input" if state["stale"] else "")
-        self.lock.publish_after_ack(self.state_pub, msg)
+        self.state_pub.publish(state_bytes(NAME, state, level, "stale input" if state["stale"] else ""))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -42,6 +42,9 @@ SAMPLE_COLUMNS = ("time_s", "measurement_k", "setpoint_k", "filtered_setpoint_k"
                   "p_term", "i_term", "mode", "structure", "saturated", "antiwindup_active", "stale")
 _SAMPLE_KEYS = frozenset(SAMPLE_COLUMNS)
 SYNC_PERIOD_S = 10.0
+#: The recorder may be this many syncs behind the plant (60 s simulated: ~100 messages per topic at most, far inside
+#: the 1000-deep history of the stream QoS), so it takes the CPU the loop leaves.
+RECORDER_LAG_TICKS = 6
 _HK_RENAME = {"power_w": "input_power_w"}
 
 
@@ -111,7 +114,8 @@ class _Recorder:
         self._parse = parse_state
         # Non-blocking: nothing waits for the recorder's work (it feeds nothing back), so it overlaps with the rest
         # of the graph; each sync still waits until every message announced before it has arrived.
-        self.lock = Participant(self.node, "recorder", lockstep=lockstep, phase=2, blocking=False)
+        self.lock = Participant(self.node, "recorder", lockstep=lockstep, phase=2, blocking=False,
+                                lag_ticks=RECORDER_LAG_TICKS)
         from .nodes.tctm_gateway import TYPED_CHANNELS
 
         # The typed TM channels are a projection of the housekeeping packet: written from each packet received
@@ -293,9 +297,12 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, realtime: bool = False, r
         children[0].overrides = {"sim.rate": float(rate)}
     sup = Supervisor(children, out_dir / "logs", out=out)
     own_profile = _discovery_profile(out_dir)
+    t0 = time.monotonic()
     try:
+        sup.start_all()  # the nodes start up while the recorder is set up here
         recorder = _Recorder(out_dir, scenario.duration_s, lockstep, recorded_topics())
     except BaseException:
+        sup.stop_all()
         if own_profile:
             os.environ.pop(_PROFILE_ENV, None)
         raise
@@ -307,7 +314,6 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, realtime: bool = False, r
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     limit = timeout_s if timeout_s is not None else (60.0 + scenario.duration_s / 20.0 if lockstep
                                                      else scenario.duration_s + 60.0)
-    t0 = time.monotonic()
     last_print = 0.0
     completed = False
     from .ros.node_base import start_profile, stop_profile
@@ -315,7 +321,6 @@ def run_scenario(scenario: Scenario, out_dir: Path, *, realtime: bool = False, r
     profiler = start_profile()
     try:  # whatever happens, every child is stopped (and waited for) at the end
         try:
-            sup.start_all()
             while not stop["flag"]:
                 recorder.spin_for(0.2, until_done=lockstep)
                 if sup.poll() and not restart:

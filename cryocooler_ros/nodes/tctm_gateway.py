@@ -87,6 +87,8 @@ _CONTROLLER_KEYS = frozenset({"time_s", "filtered_setpoint_k", "current_a", "sat
 _PLANT_KEYS = frozenset({"time_s", "input_power_w", "stroke_m", "current_a", "rejected_current_inputs",
                          "rejected_load_inputs"})
 _LOAD_KEYS = frozenset({"time_s", "load_w"})
+#: Look-ahead: how many housekeeping ticks the gateway may be behind the plant where no actuator waits for it.
+LOOKAHEAD_LAG_TICKS = 8
 #: Look-ahead: a script step due this close after the next housekeeping time counts as due at it (float times).
 _TICK_SLACK_S = 1e-6
 _HEALTH = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN, "ERROR": DiagnosticStatus.ERROR,
@@ -120,7 +122,7 @@ class TcTmGatewayNode(Node):
         # Look-ahead in lock-step: time goes on while the gateway works (it feeds the loop only through forwards),
         # except at ticks it asked to block at, where it forwards to the actuators before their phase.
         self.lock = Participant(self, NAME, lockstep=self.params["lockstep"], phase=0, blocking=False,
-                                block_request=self._wants_block)
+                                block_request=self._wants_block, lag_ticks=LOOKAHEAD_LAG_TICKS)
         self._buffer: list[tuple[float, int, dict[str, Any]]] = []
         self._seen: dict[str, float] = {}
         self._sent: dict[str, dict[str, Any]] = {"controller": {}, "load_injector": {}}

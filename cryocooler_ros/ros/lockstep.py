@@ -149,10 +149,13 @@ class Participant:
         participant's next tick), and each of its ticks delivers exactly the messages announced by that tick
         (later arrivals are held back), so its work stays deterministic while it lags. :attr:`tick_blocks` says,
         during a tick, whether the plant waits for it at this one.
+    lag_ticks
+        A non-blocking participant: how many of its ticks it may be behind (the plant ticks it ahead of its acks up to
+        the wake times its last ack listed); keep ``lag_ticks`` times its period well inside the topics' history.
     """
 
     def __init__(self, node: Node, name: str, *, lockstep: bool, phase: int = 1, blocking: bool = True,
-                 block_request: Callable[[], bool] | None = None) -> None:
+                 block_request: Callable[[], bool] | None = None, lag_ticks: int = 1) -> None:
         if blocking and block_request is not None:
             raise ValueError(f"{name}: block_request is for a non-blocking participant")
         self.node = node
@@ -160,6 +163,7 @@ class Participant:
         self.lockstep = lockstep
         self.phase = phase
         self.blocking = blocking
+        self.lag_ticks = max(1, int(lag_ticks))
         self._block_request = block_request
         self.tick_blocks = blocking  # look-ahead: what its last ack (or hello) requested for the next tick
         self._limit: dict[str, float] = {}  # look-ahead: per topic, how many messages the current tick announced
@@ -326,15 +330,18 @@ class Participant:
         nxt = self.schedule.next_due_ns(t_ns + 1) if self._started else self.schedule.next_due_ns(0)
         items: dict[str, Any] = {"t_ns": t_ns, "phase": self.phase, "next_ns": "" if nxt is None else nxt}
         if not self.blocking:
-            then = None if nxt is None else _next_after(self.schedule, nxt + 1)
+            ahead: list[int] = []  # its static schedule's wakes after nxt: the plant may tick it that far ahead
+            t = nxt
+            while t is not None and len(ahead) < self.lag_ticks:
+                t = _next_after(self.schedule, t + 1)
+                if t is not None:
+                    ahead.append(t)
             items["blocking"] = 0
-            items["then_ns"] = "" if then is None else then
+            items["ahead_ns"] = ",".join(str(a) for a in ahead)
             if self._block_request is not None:
                 self.tick_blocks = bool(self._block_request())
                 items["lookahead"] = 1
                 items["block_next"] = int(self.tick_blocks)
-                if len(self.schedule.periodic) == 1 and not self.schedule.wake_sources:
-                    items["period_ns"] = self.schedule.periodic[0].period_ns  # the plant may tick it ahead
         for pub in self._publishers:
             items["n:" + pub.topic] = pub.count
         return items
@@ -470,12 +477,12 @@ class ClockMaster:
         self._subs: list[tuple[str, Any]] = []
         self._phase: dict[str, int] = {}
         self._next: dict[str, int | None] = {}
-        self._then: dict[str, int | None] = {}
+        self._ahead: dict[str, list[int]] = {}  # non-blocking participant -> its known wakes after _next
         self._blocking: dict[str, bool] = {}
         self._lookahead: set[str] = set()  # non-blocking participants that may ask for a blocking next tick
         self._block_next: dict[str, bool] = {}
         self._outstanding: dict[str, list[int]] = {}  # non-blocking participant -> its unacknowledged ticks' times
-        self._period: dict[str, int] = {}  # periodic look-ahead participant -> its period (ticked ahead of its acks)
+
         self._lag_wait = False  # a due non-blocking participant has not acknowledged its previous tick yet
         self._peer_counts: dict[str, dict[str, int]] = {}
         self._announced: dict[str, int] = {}  # topic -> messages announced by the participants' acks
@@ -570,13 +577,15 @@ class ClockMaster:
         name, kind, items = decode(data)
         if name not in self.participants:
             return
-        nxt, then = items.get("next_ns", ""), items.get("then_ns", "")
-        if not (kind == "ack" and len(self._outstanding.get(name, ())) > 1):
-            # (an ack of an older tick while later ones are out says nothing new about the next wake)
-            self._next[name] = int(nxt) if nxt else None
-            self._then[name] = int(then) if then else None
-        if "period_ns" in items:
-            self._period[name] = int(items["period_ns"])
+        nxt = int(items["next_ns"]) if items.get("next_ns") else None
+        ahead = [int(x) for x in items.get("ahead_ns", "").split(",") if x]
+        if kind == "ack" and len(self._outstanding.get(name, ())) > 1:
+            # an ack of an older tick while later ones are out: its wake list may reach further than the one held
+            cur = self._next.get(name)
+            self._ahead[name] = [x for x in ([] if nxt is None else [nxt]) + ahead if cur is not None and x > cur]
+        else:
+            self._next[name] = nxt
+            self._ahead[name] = ahead
         if "block_next" in items:
             self._block_next[name] = items["block_next"] == "1"
         counts = counts_of(items)
@@ -702,9 +711,8 @@ class ClockMaster:
                 awaiting.add(name)  # a look-ahead participant blocks when it asked to, and at the end (complete TM)
             else:
                 self._outstanding.setdefault(name, []).append(self._t_ns)
-                period = self._period.get(name) if lookahead else None
-                # its static schedule: known before its ack
-                self._next[name] = self._t_ns + period if period else self._then.get(name)
+                known = self._ahead.get(name)  # its static schedule: known before its ack
+                self._next[name] = known.pop(0) if known else None
         self._publish_clock()
         self._awaiting = awaiting
         if _PROBE is not None:
@@ -719,13 +727,13 @@ class ClockMaster:
     def _must_wait_for_lagging(self, names: list[str]) -> bool:
         """Before the ticks of ``names`` at the current time: must a lagging (non-blocking) participant ack first?
 
-        A recorder-like participant's next tick waits for its previous ack. A periodic look-ahead participant is
-        ticked ahead of its acks, but no actuator acts at t before the look-ahead participant has acknowledged every
+        A non-blocking participant is ticked ahead of its acks as far as the wakes its last ack listed
+        (``lag_ticks``), then waits. No actuator acts at t before a look-ahead participant has acknowledged every
         tick before its latest one (so its request for that one is known), nor before it acknowledged that one if
         it asked for it to block (it forwards to the actuators there).
         """
         for n in names:
-            if n in self._outstanding and not (n in self._lookahead and n in self._period):
+            if self._outstanding.get(n) and not self._ahead.get(n):
                 return True
         if not any(self._blocking.get(n, True) for n in names):
             return False  # no actuator in this phase

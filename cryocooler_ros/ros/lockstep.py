@@ -52,7 +52,7 @@ from .qos import STREAM
 
 TICK_TOPIC = "/cryocooler/sim/tick"  # one sub-topic per participant: /cryocooler/sim/tick/<name>
 ACK_TOPIC = "/cryocooler/sim/ack"
-HELLO_PERIOD_S = 0.05
+HELLO_PERIOD_S = 0.02
 
 __all__ = ["ACK_TOPIC", "TICK_TOPIC", "ClockMaster", "CountingPublisher", "Participant", "decode", "encode",
            "tick_topic"]
@@ -436,8 +436,9 @@ class ClockMaster:
     rate
         Real-time factor to pace at (0: as fast as possible).
     settle_s
-        Wall time to wait, once every participant said hello and every counted writer matched the readers the
-        participants announced, before the first tick (one more hello period, for the last hellos' counts).
+        Extra wall time to wait, once every participant said hello and every counted writer matched the readers the
+        participants announced, before the first tick (the start is already one check period after that: the matches
+        are what makes it safe, this is only a margin).
     """
 
     def __init__(
@@ -449,7 +450,7 @@ class ClockMaster:
         *,
         end_ns: int | None = None,
         rate: float = 0.0,
-        settle_s: float = 0.05,
+        settle_s: float = 0.0,
         on_end: Callable[[], None] | None = None,
         ack_timeout_s: float = 10.0,
     ) -> None:

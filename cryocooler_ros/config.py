@@ -55,11 +55,15 @@ def config_path(name: str) -> Path:
     return path
 
 
+#: PyYAML's safe loader, the libyaml one when available (the same documents, ~10x faster: node start-up reads several).
+_SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
 def read_yaml(path: str | os.PathLike[str]) -> Any:
     """Parse a YAML file, turning every I/O or syntax problem into a :class:`ConfigError` naming the file."""
     try:
         with open(path, encoding="utf-8") as fh:
-            return yaml.safe_load(fh)
+            return yaml.load(fh, Loader=_SAFE_LOADER)
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
     except yaml.YAMLError as exc:

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import math
 import sys
-from collections.abc import Iterable
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -350,12 +349,12 @@ class TcTmGatewayNode(Node):
         latched = self._latched
         for ch, pub in self.typed.items():
             if ch in latched:
-                data = typed_channel_bytes(texts, (ch,))[0][1]
+                data = typed_channel_message(texts, ch)
                 if latched[ch] != data or pub.get_subscription_count():
                     latched[ch] = data
                     pub.publish(data)
             elif pub.get_subscription_count():
-                pub.publish(typed_channel_bytes(texts, (ch,))[0][1])
+                pub.publish(typed_channel_message(texts, ch))
 
     def _components(self, t_s: float) -> str:
         stale = self.params["components.stale_s"]
@@ -426,17 +425,21 @@ def _typed_value(msg_type: type, text: str) -> Any:
     return bool(number) if msg_type is Bool else number
 
 
-def typed_channel_bytes(items: dict[str, str], channels: Iterable[str] | None = None) -> list[tuple[str, bytes]]:
-    """Each typed channel's message (CDR, ``/cryocooler/tm/<channel>``) from the housekeeping packet's text items
-    (``channels``: only these, in that order; default all).
+def typed_channel_message(items: dict[str, str], channel: str) -> bytes:
+    """One typed channel's message (CDR) from the housekeeping packet's text items (see :func:`typed_channel_bytes`)."""
+    msg_type = TYPED_CHANNELS[channel]
+    return scalar_bytes(msg_type, _typed_value(msg_type, items.get(channel, "")))
+
+
+def typed_channel_bytes(items: dict[str, str]) -> list[tuple[str, bytes]]:
+    """Each typed channel's message (CDR, ``/cryocooler/tm/<channel>``) from the housekeeping packet's text items.
 
     One function for the gateway, which publishes them, and the recorder, which writes them into the recording
     from the housekeeping packet it received instead of subscribing to 16 more topics (a typed channel is a
     projection of the packet, so the recorded bytes are the published ones). A missing channel is NaN, 0, '' or
     false.
     """
-    chosen = TYPED_CHANNELS if channels is None else {ch: TYPED_CHANNELS[ch] for ch in channels}
-    return [(ch, scalar_bytes(t, _typed_value(t, items.get(ch, "")))) for ch, t in chosen.items()]
+    return [(ch, typed_channel_message(items, ch)) for ch in TYPED_CHANNELS]
 
 
 def diagnostics_bytes(items: dict[str, str], status: bytes) -> bytes:

@@ -180,7 +180,6 @@ class Participant:
         self._last_tick_ns: int | None = None
         self._holds = 0
         self._ack_waiting: int | None = None
-        self._deferred: list[tuple[Any, Any]] = []
         self._after: list[Callable[[], None]] = []
         self._pending_t_ns: int | None = None
         self.now_ns = 0
@@ -257,29 +256,6 @@ class Participant:
             return to_s(self.now_ns)
         return self.node.get_clock().now().nanoseconds / NS_PER_S
 
-    def stamp(self) -> Any:
-        """A ``builtin_interfaces/Time`` for the current time."""
-        from builtin_interfaces.msg import Time
-
-        ns = self.now_ns if self.lockstep else self.node.get_clock().now().nanoseconds
-        return Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
-
-    def publish_after_ack(self, publisher: Any, msg: Any) -> None:
-        """Publish ``msg`` right after this tick's ack instead of before it (telemetry nobody in the loop reads).
-
-        A counted publisher's count is taken now, so the ack still announces the message and the recorder waits
-        for it; the plant meanwhile goes on, so the publishing overlaps with the next step. Outside a lock-step
-        tick this publishes at once.
-        """
-        if not self.lockstep or self._pending_t_ns is None:
-            publisher.publish(msg)
-            return
-        if isinstance(publisher, CountingPublisher):
-            publisher.count += 1
-            self._deferred.append((publisher._pub, msg))
-        else:
-            self._deferred.append((publisher, msg))
-
     def after_ack(self, work: Callable[[], None], announce: tuple[CountingPublisher, ...] = ()) -> None:
         """Run ``work()`` right after this tick's ack (building and publishing telemetry nobody in the loop reads).
 
@@ -295,9 +271,6 @@ class Participant:
 
     def _send_ack(self, t_ns: int) -> None:
         self._ack_pub.publish(encode(self.name, "ack", self._ack_items(t_ns)))
-        deferred, self._deferred = self._deferred, []
-        for pub, msg in deferred:
-            pub.publish(msg)
         after, self._after = self._after, []
         for work in after:
             work()

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -218,6 +220,41 @@ def test_stroke_limit_of_the_gateway_matches_the_plant():
     plant = load_node_params(config_path("plant.yaml"), "plant_simulator", PLANT_PARAMS)
     gateway = load_node_params(config_path("tctm_gateway.yaml"), "tctm_gateway", GATEWAY_PARAMS)
     assert gateway["limits.max_stroke_m"] == plant["drive.max_stroke_m"]
+
+
+@pytest.mark.parametrize("h", [0.01, 0.2, 0.6, 5.0, 600.0])
+def test_expm_matches_scipy_on_the_fast_path_block_matrices(h):
+    from scipy.linalg import expm as scipy_expm
+
+    from cryocooler_ros.model.plant import expm, linear_matrix
+
+    lin = h * linear_matrix(PlantParams.load())
+    big = np.zeros((16, 16))
+    big[:4, :4] = lin
+    big[:4, 4:8] = big[4:8, 8:12] = big[8:12, 12:16] = np.eye(4)
+    want = scipy_expm(big)
+    assert np.allclose(expm(big), want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+
+
+@pytest.mark.parametrize("scale", [1e-3, 0.3, 3.0, 30.0])
+def test_expm_matches_scipy_on_random_matrices(scale):
+    from scipy.linalg import expm as scipy_expm
+
+    from cryocooler_ros.model.plant import expm
+
+    a = np.random.default_rng(3).normal(size=(6, 6)) * scale
+    want = scipy_expm(a)
+    assert np.allclose(expm(a), want, rtol=1e-11, atol=1e-11 * np.abs(want).max())
+    assert np.array_equal(expm(np.zeros((3, 3))), np.eye(3))
+
+
+def test_the_fast_path_does_not_import_scipy():
+    # scipy.linalg costs ~0.2 s to import: the plant node would pay it on its first step, on the critical path
+    code = ("import sys; from cryocooler_ros.model.plant import Plant; from cryocooler_ros.model.params import "
+            "PlantParams; p = Plant(PlantParams.load()); p.advance(0.6, 1.5, 0.1); p.advance(0.4, 1.5, 0.1); "
+            "print(sorted(m for m in sys.modules if m.startswith('scipy')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
 
 
 def test_phi_functions_match_the_scalar_formulas_including_a_zero_eigenvalue():

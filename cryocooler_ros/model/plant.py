@@ -32,12 +32,16 @@ from . import coldtip, cycle, motor, regenerator
 from .params import PlantParams
 
 __all__ = ["CycleHistory", "OperatingPoint", "Plant", "applied_current_a", "base_load_w", "check_inputs",
-           "cooldown_solve_ivp", "integrate", "linear_matrix", "max_substep_s", "operating_point", "phi_functions",
-           "undriven_tip_k"]
+           "cooldown_solve_ivp", "expm", "integrate", "linear_matrix", "max_substep_s", "operating_point",
+           "phi_functions", "undriven_tip_k"]
 
 _MIN_K = 1.0
 #: How many (linear part, step size) pairs of fast-path matrix functions are kept (:func:`_etd_coefficients`).
 _PHI_CACHE_SIZE = 64
+#: :func:`expm` halves ``A`` until its 1-norm is at most this, then sums at most this many Taylor terms (the terms of a
+#: norm-0.5 matrix fall below rounding after ~18).
+_EXPM_SCALED_NORM = 0.5
+_EXPM_MAX_TERMS = 30
 
 
 @dataclass(frozen=True)
@@ -552,12 +556,31 @@ def linear_matrix(p: PlantParams) -> np.ndarray:
     return _linear_matrix_of(_linear_key(p))
 
 
+def expm(a: np.ndarray) -> np.ndarray:
+    """``e^A`` of a square matrix: scaling and squaring of its Taylor series, summed to rounding.
+
+    numpy only: importing ``scipy.linalg`` costs ~0.2 s, which the plant node would pay on its first step, on the
+    graph's critical path. For the small matrices here it agrees with ``scipy.linalg.expm`` to ~1e-15 (tested).
+    """
+    n = a.shape[0]
+    norm = float(np.abs(a).sum(axis=0).max()) if n else 0.0  # the 1-norm
+    squarings = max(0, math.ceil(math.log2(norm / _EXPM_SCALED_NORM))) if norm > _EXPM_SCALED_NORM else 0
+    x = a / 2.0 ** squarings
+    term = out = np.eye(n)
+    for k in range(1, _EXPM_MAX_TERMS):
+        term = term @ x / k
+        out = out + term
+        if not np.abs(term).max() > np.finfo(float).eps * np.abs(out).max():
+            break
+    for _ in range(squarings):
+        out = out @ out
+    return out
+
+
 def phi_functions(a: np.ndarray, order: int = 3) -> list[np.ndarray]:
     """``[e^A, phi_1(A), ..., phi_order(A)]`` for a square matrix ``A`` (``phi_k(z) = sum_j z^j / (j + k)!``), from
-    one ``scipy.linalg.expm`` of the block matrix ``[[A, I, 0, ..], [0, 0, I, ..], .., [0, .., 0]]`` whose top
-    block row they are (valid for singular ``A``)."""
-    from scipy.linalg import expm
-
+    one :func:`expm` of the block matrix ``[[A, I, 0, ..], [0, 0, I, ..], .., [0, .., 0]]`` whose top block row they
+    are (valid for singular ``A``)."""
     m = a.shape[0]
     big = np.zeros(((order + 1) * m, (order + 1) * m))
     big[:m, :m] = a

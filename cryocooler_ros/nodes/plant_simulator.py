@@ -174,7 +174,11 @@ class PlantSimulatorNode(Node):
         tm["rejected_current_inputs"] = self.rejected_inputs["current"]
         tm["rejected_load_inputs"] = self.rejected_inputs["load"]
         level = DiagnosticStatus.OK if tm["sensor_valid"] else DiagnosticStatus.ERROR
-        self.state_pub.publish(state_bytes(NAME, tm, level))
+        if self.master is None:
+            self.state_pub.publish(state_bytes(NAME, tm, level))
+        else:  # serialised and published while the participants work on this time (the ticks announce it)
+            self.master.after_ticks(lambda: self.state_pub.publish(state_bytes(NAME, tm, level)),
+                                    announce=(self.state_pub,))
 
     def _on_end(self) -> None:
         self.get_logger().info(f"simulation end reached at t={self.t_ns / NS_PER_S:g} s "

@@ -447,6 +447,7 @@ class ClockMaster:
         self.settle_s = settle_s
         self.on_end = on_end
         self._publishers: list[CountingPublisher] = []
+        self._after: list[Callable[[], None]] = []  # see after_ticks
         self._received: dict[str, int] = {}
         self._subs: list[tuple[str, Any]] = []
         self._phase: dict[str, int] = {}
@@ -484,6 +485,26 @@ class ClockMaster:
     @property
     def t_ns(self) -> int:
         return self._t_ns
+
+    def after_ticks(self, work: Callable[[], None], announce: tuple[CountingPublisher, ...] = ()) -> None:
+        """From ``advance``: run ``work()`` once the current time's first ticks are out, so it overlaps with the
+        participants' work (publishing what no participant waits for at once, e.g. the plant's state).
+
+        ``announce``: counted publishers on which ``work`` publishes exactly one message each; the ticks announce them
+        already, so whoever reads them still waits for them. ``work`` always runs before the next advance.
+        """
+        for pub in announce:
+            pub.precount()
+        self._after.append(work)
+
+    def _run_after(self) -> None:
+        after, self._after = self._after, []
+        for work in after:
+            work()
+
+    def _advance_to(self, t_ns: int) -> None:
+        self._run_after()  # the previous time's deferred work, if no tick went out then
+        self._advance(t_ns)
 
     def publisher(self, msg_type: Any, topic: str, qos: Any = STREAM) -> CountingPublisher:
         pub = CountingPublisher(self.node, msg_type, topic, qos)
@@ -529,7 +550,7 @@ class ClockMaster:
         self._start_timer.cancel()
         self.started = True
         self._t0_wall_ns = now
-        self._advance(0)
+        self._advance_to(0)
         self._begin_time(0)
 
     def _unmatched_writers(self) -> list[str]:
@@ -659,6 +680,7 @@ class ClockMaster:
         names = [n for n in due if self._phase[n] == phase]
         if self._must_wait_for_lagging(names):
             self._publish_clock()
+            self._run_after()
             self._lag_wait = True  # resumed by that participant's ack
             if _PROBE is not None:
                 _PROBE["lag_at"] = _perf()
@@ -688,6 +710,7 @@ class ClockMaster:
                 known = self._ahead.get(name)  # its static schedule: known before its ack
                 self._next[name] = known.pop(0) if known else None
         self._publish_clock()
+        self._run_after()
         self._awaiting = awaiting
         if _PROBE is not None:
             _PROBE["tick_at"] = _perf()
@@ -787,7 +810,7 @@ class ClockMaster:
                 if due_wall > now:
                     self._pace(t_next, (due_wall - now) / NS_PER_S)
                     return
-            self._advance(t_next)
+            self._advance_to(t_next)
             self._t_ns = t_next
             if self._due(t_next):
                 self._begin_time(t_next)
@@ -805,7 +828,7 @@ class ClockMaster:
     def _pace_fired(self) -> None:
         self._timer.cancel()
         t_next = self._pace_target
-        self._advance(t_next)
+        self._advance_to(t_next)
         self._t_ns = t_next
         if self._due(t_next):
             self._begin_time(t_next)
@@ -813,6 +836,7 @@ class ClockMaster:
             self._schedule_next_time()
 
     def _finish(self) -> None:
+        self._run_after()
         if _PROBE is not None:
             self.node.get_logger().warning(
                 f"probe: {_PROBE.get('rt')} advance {_PROBE.get('advance_s')} lag-wait {_PROBE.get('lag')} "

@@ -1,5 +1,6 @@
 """What every node shares: parameters declared from :class:`~cryocooler_ros.paramspec.ParamSpec` tuples, and
-the ``main()`` loop (EventsExecutor, clean exit on SIGINT/SIGTERM, refusal to start on bad configuration).
+the ``main()`` loop (EventsExecutor, clean exit on SIGINT/SIGTERM between callbacks, refusal to start on bad
+configuration).
 
 Parameters follow STYLE.md: each is declared with a descriptor (description with unit and range, read-only
 where structural); a set request is validated in the on-set callback and refused with a reason, and applied in
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import sys
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
@@ -20,6 +22,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
 
 from ..errors import ConfigError, RangeError
 from ..paramspec import ParamSpec, check_value
@@ -207,6 +210,9 @@ def check_params_files(argv: list[str], node_name: str, specs: Iterable[ParamSpe
 
 
 PROFILE_ENV = "CRYOCOOLER_PROFILE_DIR"
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: How long one ``spin_once`` may block: a stop signal is seen within this (s).
+_SPIN_TIMEOUT_S = 0.05
 _CPU_AT_START = 0.0
 
 
@@ -265,10 +271,14 @@ def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = No
             print(f"{name}: refusing to start: {exc}", file=sys.stderr)
             return 2
     try:
-        rclpy.init(args=args)
+        # SIGINT/SIGTERM only raise a flag, checked between callbacks: with rclpy's own handlers the context went
+        # down (or KeyboardInterrupt was raised) in the middle of a callback, which then failed and was logged FATAL.
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # rcl refuses a malformed --params-file or --ros-args here
         print(f"{name}: refusing to start: invalid ROS arguments: {exc}", file=sys.stderr)
         return 2
+    stop: list[int] = []  # the signal that asked to stop
+    previous = {sig: signal.signal(sig, lambda signum, frame: stop.append(signum)) for sig in _STOP_SIGNALS}
     node = None
     try:
         try:
@@ -285,8 +295,8 @@ def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = No
         # created before add_node nor returns on SIGINT/SIGTERM.
         profiler = start_profile()
         try:
-            while rclpy.ok():
-                executor.spin_once(timeout_sec=0.1)
+            while not stop and rclpy.ok():
+                executor.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         finally:
@@ -307,3 +317,5 @@ def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = No
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

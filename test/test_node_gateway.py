@@ -299,3 +299,16 @@ def test_typed_tm_channels_reach_their_subscribers_and_a_late_one_gets_the_latch
     late = g.client.subscribe(String, "/cryocooler/tm/mode", LATCHED)  # the mode has not changed for a while
     g.until(lambda: bool(late), "latched mode for a late subscriber")
     assert late[0].data == g.packet()["mode"]
+
+
+def test_housekeeping_items_of_a_packet_stream_are_each_packets_own_text():
+    """The gateway keeps a channel's text while its value is the same object; an equal value of another type or
+    sign (1.0, 1, True; 0.0, -0.0) is formatted anew, a missing or new channel too."""
+    from cryocooler_ros.nodes.tctm_gateway import HousekeepingItems, housekeeping_items
+
+    kept = 145.00000000000003
+    packets = [{"a": 1.0, "b": None, "c": "OFF", "d": kept}, {"a": 1, "b": 0.0, "c": "OFF", "d": kept},
+               {"a": True, "b": -0.0, "c": "IMAGING", "d": kept}, {"b": math.nan, "d": None, "e": 7},
+               {"a": 1.0, "b": math.inf, "d": kept, "e": 7}]
+    items = HousekeepingItems()
+    assert [items(p) for p in packets] == [housekeeping_items(p) for p in packets]

@@ -90,6 +90,14 @@ def test_limit_state():
     assert [ch.limit_state(v) for v in (1.0, 2.45, 2.6, None, float("nan"))] == ["OK", "WARN", "ERROR", "OK", "OK"]
 
 
+def test_limited_channels_are_those_with_a_limit():
+    assert sorted(name for name, ch in D.telemetry.items() if ch.limited) == ["cold_tip_k", "current_a"]
+    data = copy.deepcopy(RAW)
+    entry = next(e for e in data["telemetry"] if e["name"] == "power_w")
+    entry["warn_low"] = 0.5
+    assert parse_dictionary(data, "dict").telemetry["power_w"].limited
+
+
 def _mutated(path: list, value=None, delete=False):
     data = copy.deepcopy(RAW)
     node = data

@@ -8,10 +8,11 @@ import re
 from pathlib import Path
 
 import pytest
+import yaml
 
 from cryocooler_ros.errors import ConfigError, RangeError
 from cryocooler_ros.paramspec import defaults
-from cryocooler_ros.tctm.dictionary import MODES, load_dictionary
+from cryocooler_ros.tctm.dictionary import MODES, load_dictionary, parse_dictionary
 from cryocooler_ros.tctm.gateway_core import GatewayCore
 from cryocooler_ros.tctm.modes import TRANSITIONS
 from cryocooler_ros.tctm.params import GATEWAY_PARAMS
@@ -300,6 +301,36 @@ def test_channel_limits_raise_health_level():
     g = in_mode("OPEN_LOOP")
     g.on_sample(0.0, {"cold_tip_k": 150.0, "current_a": 2.45})
     assert g.housekeeping(0.0)["health"] == "WARN"
+
+
+def test_health_level_checks_every_channel_the_dictionary_limits():
+    """The channels with limits are taken from the dictionary (once, at start): a limit on any channel counts."""
+    data = yaml.safe_load((REPO / "config" / "tctm_dictionary.yaml").read_text())
+    next(e for e in data["telemetry"] if e["name"] == "power_w").update(warn_high=10.0, error_high=20.0)
+    g = GatewayCore(P, parse_dictionary(data, "dict"))
+    assert g.submit_tc("mode", "OPEN_LOOP").accepted
+    levels = []
+    for t, power_w in enumerate((5.0, 15.0, 25.0, 5.0)):
+        g.on_sample(float(t), {"cold_tip_k": 150.0, "current_a": 1.5, "power_w": power_w})
+        levels.append(g.housekeeping(float(t))["health"])
+    assert levels == ["OK", "WARN", "ERROR", "OK"]
+
+
+def test_controller_targets_follow_mode_and_settings_and_are_copies():
+    """The targets are kept between changes: each mode change and accepted TC shows at once; a caller's copy is
+    its own."""
+    g = in_mode("IMAGING")
+    first = g.controller_targets()
+    first["setpoint_k"] = 0.0
+    assert g.controller_targets()["setpoint_k"] == P["setpoint_k"]
+    assert g.submit_tc("setpoint_k", 150.0).accepted
+    assert g.controller_targets()["setpoint_k"] == 150.0
+    assert not g.submit_tc("kp", -1.0).accepted
+    assert g.controller_targets()["kp"] == P["kp"]
+    assert g.submit_tc("mode", "STANDBY").accepted
+    assert g.controller_targets()["setpoint_k"] == P["standby_setpoint_k"]
+    assert g.submit_tc("enter_safe").accepted
+    assert g.controller_targets()["open_loop_current_a"] == P["safe.current_a"]
 
 
 def test_bad_params_refused_naming_key():

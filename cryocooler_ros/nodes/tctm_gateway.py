@@ -31,6 +31,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import ParameterType, SetParametersResult
 from rcl_interfaces.srv import SetParameters
+from rclpy.event_handler import PublisherEventCallbacks, QoSPublisherMatchedInfo
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from sensor_msgs.msg import Temperature
@@ -136,9 +137,10 @@ class TcTmGatewayNode(Node):
         self.diag_pub = self.lock.publisher(DiagnosticArray, TOPICS["diagnostics"])
         self.hk_pub = self.lock.publisher(DiagnosticStatus, "/cryocooler/tm/housekeeping")
         self.event_pub = self.lock.publisher(DiagnosticStatus, TOPICS["events"], EVENTS)  # counted: recorded complete
-        self.typed = {ch: self.create_publisher(t, f"/cryocooler/tm/{ch}", LATCHED if t is String else STREAM)
-                      for ch, t in TYPED_CHANNELS.items()}
+        self._listeners: dict[str, int] = {}  # typed channel -> matched subscriptions (kept by matched events)
+        self.typed = {ch: self._typed_publisher(ch, t) for ch, t in TYPED_CHANNELS.items()}
         self._latched: dict[str, bytes | None] = {ch: None for ch, t in TYPED_CHANNELS.items() if t is String}
+        self._hk_items = HousekeepingItems()
         for name, tc in self.dictionary.telecommands.items():
             if tc.kind == "none":
                 self.create_service(Trigger, f"~/{name}", self._trigger_handler(name))
@@ -149,6 +151,16 @@ class TcTmGatewayNode(Node):
         self.lock.every(self.core.tm_period_s, self.housekeeping_callback)
         self.get_logger().info(f"gateway up: mode {self.core.mode}, TM every {self.core.tm_period_s:g} s, "
                                f"script: {self.params['script.file'] or 'none'}")
+
+    def _typed_publisher(self, channel: str, msg_type: type) -> Any:
+        """The publisher of one typed channel; a matched event updates its subscriber count (no poll per packet)."""
+        def matched(info: QoSPublisherMatchedInfo) -> None:
+            self._listeners[channel] = info.current_count
+
+        pub = self.create_publisher(msg_type, f"/cryocooler/tm/{channel}", LATCHED if msg_type is String else STREAM,
+                                    event_callbacks=PublisherEventCallbacks(matched=matched))
+        self._listeners[channel] = pub.get_subscription_count()
+        return pub
 
     # -- telecommands --------------------------------------------------------------------------------------------
     def _tc_parameter(self, name: str, value: Any) -> tuple[bool, str]:
@@ -337,7 +349,7 @@ class TcTmGatewayNode(Node):
 
     def _publish_housekeeping(self, packet: dict[str, Any]) -> None:
         level = _HEALTH.get(packet["health"], DiagnosticStatus.WARN)
-        items = housekeeping_items(packet)
+        items = self._hk_items(packet)
         name, message, hw = "cryocooler/housekeeping", f"mode {packet['mode']}", "stirling_cryocooler"
         # Serialised by hand (one KeyValue object per channel costs more than the rest of the packet).
         status = status_bytes(name, items, level, message, hw)
@@ -346,14 +358,14 @@ class TcTmGatewayNode(Node):
         self.hk_pub.publish(status)
         # A typed channel goes out when someone listens (the recorder writes them from the packet itself); a
         # latched one also whenever its value changes, so a late subscriber still gets the current value.
-        latched = self._latched
+        latched, listeners = self._latched, self._listeners
         for ch, pub in self.typed.items():
             if ch in latched:
                 data = typed_channel_message(texts, ch)
-                if latched[ch] != data or pub.get_subscription_count():
+                if latched[ch] != data or listeners[ch]:
                     latched[ch] = data
                     pub.publish(data)
-            elif pub.get_subscription_count():
+            elif listeners[ch]:
                 pub.publish(typed_channel_message(texts, ch))
 
     def _components(self, t_s: float) -> str:
@@ -403,6 +415,25 @@ class TcTmGatewayNode(Node):
 def housekeeping_items(packet: dict[str, Any]) -> list[tuple[str, str]]:
     """The housekeeping packet as the ``(key, text)`` items of its ``DiagnosticStatus`` (None as '')."""
     return [(k, "" if v is None else format_value(v)) for k, v in packet.items()]
+
+
+class HousekeepingItems:
+    """:func:`housekeeping_items` for a stream of packets: a channel whose value is the very object it was in the
+    previous packet (the settings, most states) keeps its text. The values are immutable (numbers, str, None)."""
+
+    def __init__(self) -> None:
+        self._last: dict[str, tuple[Any, tuple[str, str]]] = {}  # channel -> (value, its item)
+
+    def __call__(self, packet: dict[str, Any]) -> list[tuple[str, str]]:
+        last = self._last
+        items = []
+        append = items.append
+        for k, v in packet.items():
+            cached = last.get(k)
+            if cached is None or cached[0] is not v:
+                cached = last[k] = (v, (k, "" if v is None else format_value(v)))
+            append(cached[1])
+        return items
 
 
 def _typed_value(msg_type: type, text: str) -> Any:

@@ -101,6 +101,11 @@ class TmChannelDef:
     error_low: float | None = None
     error_high: float | None = None
 
+    @property
+    def limited(self) -> bool:
+        """True if the channel has any static limit (else :meth:`limit_state` is always ``OK``)."""
+        return any(getattr(self, k) is not None for k in LIMIT_KEYS)
+
     def limit_state(self, value: Any) -> str:
         """``OK``, ``WARN`` or ``ERROR`` for ``value`` against the limits (non-numbers and ``None`` are ``OK``)."""
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):

@@ -29,10 +29,11 @@ __all__ = ["INPUT_CHANNELS", "Event", "GatewayCore"]
 INPUT_CHANNELS: tuple[str, ...] = ("cold_tip_k", "sensor_valid", "filtered_setpoint_k", "current_a", "power_w",
                                    "stroke_m", "drive_current_a", "load_w", "saturated")
 """Keys :meth:`GatewayCore.on_sample` accepts (all optional; ``sensor_valid`` and ``saturated`` are bools)."""
+_INPUT_SET = frozenset(INPUT_CHANNELS)
 
-_NUMERIC_INPUTS = ("filtered_setpoint_k", "current_a", "power_w", "stroke_m", "drive_current_a", "load_w")
+_NUMERIC_INPUTS = frozenset({"filtered_setpoint_k", "current_a", "power_w", "stroke_m", "drive_current_a", "load_w"})
 _GATEWAY_ACTIONS = ("mode", "noop", "reset_counters", "clear_safe", "enter_safe")
-_LEVELS = ("OK", "WARN", "ERROR", "STALE")
+_RANK = {"OK": 0, "WARN": 1, "ERROR": 2, "STALE": 3}  # health levels, least severe first
 
 
 @dataclass(frozen=True)
@@ -69,7 +70,7 @@ class GatewayCore:
         self.dictionary = dictionary or load_dictionary()
         p = defaults(GATEWAY_PARAMS) if params is None else validate_params(params, GATEWAY_PARAMS, where="gateway")
         self.params = dict(p)
-        self.settings: dict[str, Any] = {}
+        self.settings: dict[str, Any] = {}  # replaced by an accepted TC, never changed in place (see _targets)
         for tc in self.dictionary.telecommands.values():
             if tc.target == "gateway" and tc.parameter is None:
                 if tc.name not in _GATEWAY_ACTIONS:
@@ -99,6 +100,9 @@ class GatewayCore:
         self._band_last_s: float | None = None
         self._handover_count = 0
         self._last_sample_s: float | None = None
+        self._limited = tuple(ch for ch in self.dictionary.telemetry.values() if ch.limited)
+        self._load_tcs = tuple(tc for tc in self.dictionary.telecommands.values() if tc.target == "load_injector")
+        self._targets: tuple[str, Mapping[str, Any], dict[str, Any]] | None = None  # (mode, settings, targets)
         missing = set(self.dictionary.telemetry) ^ set(self._packet(self.time_s))
         if missing:
             raise ConfigError(f"housekeeping and dictionary telemetry differ in: {', '.join(sorted(missing))}")
@@ -128,8 +132,8 @@ class GatewayCore:
         means "not known" (the controller reports NaN so) and is shown as null. A sample older than the previous one is
         dropped (counted). An unknown key is a programming error (:class:`ConfigError`).
         """
-        unknown = sorted(str(k) for k in telemetry if k not in INPUT_CHANNELS)
-        if unknown:
+        if not _INPUT_SET.issuperset(telemetry):
+            unknown = sorted(str(k) for k in telemetry if k not in _INPUT_SET)
             raise ConfigError(f"on_sample: unknown telemetry key(s) {', '.join(unknown)}; known: "
                               f"{', '.join(INPUT_CHANNELS)}")
         t = finite_or_none(time_s)
@@ -154,9 +158,8 @@ class GatewayCore:
             self.latest["sensor_valid"] = temp is not None
         if temp is not None:
             self.latest["cold_tip_k"] = temp
-        for key in _NUMERIC_INPUTS:
-            if key in telemetry:
-                raw = telemetry[key]
+        for key, raw in telemetry.items():
+            if key in _NUMERIC_INPUTS:
                 value = finite_or_none(raw)
                 unknown = raw is None or (isinstance(raw, float) and math.isnan(raw))
                 invalid = invalid or (value is None and not unknown)
@@ -192,13 +195,21 @@ class GatewayCore:
     def controller_targets(self) -> dict[str, Any]:
         """What the controller should be set to now (``mode``, ``setpoint_k``, ``structure``, ``kp``, ``ki``,
         ``filter_a``, ``open_loop_current_a``)."""
-        return controller_targets_for(self.mode, self.settings, self.params["cooldown.current_a"],
-                                      self.params["safe.current_a"])
+        return dict(self._current_targets())
+
+    def _current_targets(self) -> dict[str, Any]:
+        """:meth:`controller_targets`, kept until the mode or the settings change (read-only)."""
+        mode, settings = self.modes.mode, self.settings
+        cached = self._targets
+        if cached is None or cached[0] != mode or cached[1] is not settings:
+            targets = controller_targets_for(mode, settings, self.params["cooldown.current_a"],
+                                             self.params["safe.current_a"])
+            cached = self._targets = (mode, settings, targets)
+        return cached[2]
 
     def load_injector_targets(self) -> dict[str, Any]:
         """Load-injector parameters set by TCs, by the injector's parameter name."""
-        return {tc.parameter: self.settings[tc.name] for tc in self.dictionary.telecommands.values()
-                if tc.target == "load_injector"}
+        return {tc.parameter: self.settings[tc.name] for tc in self._load_tcs}
 
     def pop_events(self) -> list[Event]:
         """Events since the last call, oldest first."""
@@ -281,7 +292,7 @@ class GatewayCore:
 
     # -- modes and health -----------------------------------------------------------------------------------------
     def _active_setpoint(self) -> float:
-        return float(self.controller_targets()["setpoint_k"])
+        return float(self._current_targets()["setpoint_k"])
 
     def _mode_changed(self, old: str, new: str, cause: str) -> None:
         self._emit("MODE_CHANGED", {"old": old, "new": new, "cause": cause})
@@ -339,15 +350,15 @@ class GatewayCore:
         level = self.health.summary(self.mode, stale)
         if level == "STALE":
             return level
-        for ch in self.dictionary.telemetry.values():
+        for ch in self._limited:  # a channel without limits is always OK
             state = ch.limit_state(packet.get(ch.name))
-            if _LEVELS.index(state) > _LEVELS.index(level):
+            if _RANK[state] > _RANK[level]:
                 level = state
         return level
 
     def _packet(self, t: float) -> dict[str, Any]:
         s, d = self.settings, self.dispatcher
-        targets = self.controller_targets()
+        targets = self._current_targets()
         last = d.last
         age = None if self.health.last_valid_s is None else t - self.health.last_valid_s
         packet: dict[str, Any] = {

@@ -11,8 +11,10 @@ import csv
 import math
 import os
 import re
+import struct
 import sys
-from collections.abc import Iterable, Mapping
+import zlib
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
@@ -138,6 +140,158 @@ def message_definition(type_name: str) -> str:
 
 
 # ---------------------------------------------------------------------------------------------------- MCAP
+#: A Message record's head: opcode, record length, channel id, sequence, log time, publish time (then the data).
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+_MESSAGE_OPCODE = 0x05
+_MESSAGE_INDEX_OPCODE = 0x07
+
+
+class _ChunkedWriter:
+    """An MCAP writer with a fast message path: the file :class:`mcap.writer.Writer` writes with its defaults
+    (ZSTD chunks of ``chunk_size`` bytes, every index, statistics, summary offsets, CRCs of chunks and summary),
+    byte for byte.
+
+    A message costs one precompiled ``struct`` pack into the chunk buffer and an entry in the chunk's message
+    index; every other record is mcap's own (:mod:`mcap.records`). The statistics are derived from the message
+    indexes when a chunk is closed. ``test_recording_mcap.py`` compares the output with ``Writer``'s.
+    """
+
+    def __init__(self, stream: IO[bytes], chunk_size: int = 1024 * 1024) -> None:
+        self._stream = stream
+        self._chunk_size = chunk_size
+        self._schemas: list[Any] = []
+        self._channels: list[Any] = []
+        self._chunk = bytearray()
+        #: The open chunk's message index: channel id -> [log_time, offset, log_time, offset, ...].
+        self._index: dict[int, list[int]] = {}
+        self._chunk_indexes: list[Any] = []
+        self._counts: dict[int, int] = {}  # channel id -> messages, in order of each channel's first message
+        self._start_time = 0
+        self._end_time = 0
+
+    @property
+    def message_count(self) -> int:
+        return sum(self._counts.values()) + sum(len(e) for e in self._index.values()) // 2
+
+    def start(self, profile: str, library: str) -> None:
+        from mcap.records import Header
+        from mcap.writer import MCAP0_MAGIC
+
+        self._stream.write(MCAP0_MAGIC + _records(Header(profile=profile, library=library)))
+
+    def register_schema(self, name: str, encoding: str, data: bytes) -> int:
+        from mcap.records import Schema
+
+        schema = Schema(id=len(self._schemas) + 1, data=data, encoding=encoding, name=name)
+        self._schemas.append(schema)
+        self._add_to_chunk(_records(schema))
+        return schema.id
+
+    def register_channel(self, topic: str, message_encoding: str, schema_id: int) -> int:
+        from mcap.records import Channel
+
+        channel = Channel(id=len(self._channels) + 1, topic=topic, message_encoding=message_encoding, metadata={},
+                          schema_id=schema_id)
+        self._channels.append(channel)
+        self._add_to_chunk(_records(channel))
+        return channel.id
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int) -> None:
+        """Append a Message record to the open chunk (no argument checks)."""
+        head = _MESSAGE_HEAD.pack(_MESSAGE_OPCODE, 22 + len(data), channel_id, sequence, log_time, publish_time)
+        chunk = self._chunk
+        entries = self._index.get(channel_id)
+        if entries is None:
+            entries = self._index[channel_id] = []
+        entries += (log_time, len(chunk))
+        chunk += head
+        chunk += data
+        if len(chunk) > self._chunk_size:
+            self._finish_chunk()
+
+    def finish(self) -> None:
+        """Close the open chunk, write the summary and the footer (the stream stays open)."""
+        from mcap.opcode import Opcode
+        from mcap.records import DataEnd, Footer, Statistics, SummaryOffset
+        from mcap.writer import MCAP0_MAGIC
+
+        self._finish_chunk()
+        out = self._stream
+        out.write(_records(DataEnd(data_section_crc=0)))
+        summary_start = out.tell()
+        statistics = Statistics(
+            attachment_count=0, channel_count=len(self._channels), channel_message_counts=self._counts,
+            chunk_count=len(self._chunk_indexes), message_count=sum(self._counts.values()),
+            message_end_time=self._end_time, message_start_time=self._start_time, metadata_count=0,
+            schema_count=len(self._schemas))
+        groups = ((Opcode.SCHEMA, self._schemas), (Opcode.CHANNEL, self._channels), (Opcode.STATISTICS, [statistics]),
+                  (Opcode.CHUNK_INDEX, self._chunk_indexes), (Opcode.ATTACHMENT_INDEX, []),
+                  (Opcode.METADATA_INDEX, []))
+        summary = bytearray()
+        offsets = []
+        for opcode, records in groups:
+            start = len(summary)
+            summary += _records(*records)
+            offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + start,
+                                         group_length=len(summary) - start))
+        offset_start = summary_start + len(summary)
+        summary += _records(*offsets)
+        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, offset_start), zlib.crc32(summary))
+        out.write(summary)
+        out.write(_records(Footer(summary_start=summary_start, summary_offset_start=offset_start, summary_crc=crc)))
+        out.write(MCAP0_MAGIC)
+
+    def _add_to_chunk(self, record: bytes) -> None:
+        self._chunk += record
+        if len(self._chunk) > self._chunk_size:
+            self._finish_chunk()
+
+    def _finish_chunk(self) -> None:
+        """Write the open chunk (if it holds a message) and its message indexes."""
+        import zstandard
+        from mcap.records import Chunk, ChunkIndex
+
+        if not self._index:
+            return
+        data = bytes(self._chunk)
+        start = min(min(e[0::2]) for e in self._index.values())
+        end = max(max(e[0::2]) for e in self._index.values())
+        compressed = zstandard.compress(data)
+        out = self._stream
+        chunk_start = out.tell()
+        record = _records(Chunk(compression="zstd", data=compressed, message_end_time=end, message_start_time=start,
+                                uncompressed_crc=zlib.crc32(data), uncompressed_size=len(data)))
+        out.write(record)
+        offsets: dict[int, int] = {}
+        pos = index_start = out.tell()
+        counts = self._counts
+        for channel_id, entries in self._index.items():
+            n = len(entries)
+            index = struct.pack(f"<BQHI{n}Q", _MESSAGE_INDEX_OPCODE, 6 + 8 * n, channel_id, 8 * n, *entries)
+            out.write(index)
+            offsets[channel_id] = pos
+            pos += len(index)
+            counts[channel_id] = counts.get(channel_id, 0) + n // 2
+        self._start_time = start if not self._chunk_indexes else min(start, self._start_time)
+        self._end_time = max(end, self._end_time)
+        self._chunk_indexes.append(ChunkIndex(
+            chunk_length=len(record), chunk_start_offset=chunk_start, compression="zstd",
+            compressed_size=len(compressed), message_end_time=end, message_index_length=pos - index_start,
+            message_index_offsets=offsets, message_start_time=start, uncompressed_size=len(data)))
+        self._chunk = bytearray()
+        self._index = {}
+
+
+def _records(*records: Any) -> bytes:
+    """The bytes of mcap records (:mod:`mcap.records`)."""
+    from mcap.data_stream import RecordBuilder
+
+    builder = RecordBuilder()
+    for record in records:
+        record.write(builder)
+    return builder.end()
+
+
 class McapRecorder:
     """Write raw CDR messages to an MCAP file (profile ``ros2``, schema ``ros2msg``, encoding ``cdr``).
 
@@ -154,18 +308,20 @@ class McapRecorder:
     """
 
     def __init__(self, path: str | Path) -> None:
-        from mcap.writer import CompressionType, Writer
-
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._stream: IO[bytes] | None = open(self.path, "wb")  # noqa: SIM115 (closed in close())
-        self._writer = Writer(self._stream, compression=CompressionType.ZSTD)
+        self._writer = _ChunkedWriter(self._stream)
         self._writer.start(profile="ros2", library="cryocooler_ros")
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._types: dict[str, str] = {}
         self._next_seq: dict[str, int] = {}
-        self.message_count = 0
+
+    @property
+    def message_count(self) -> int:
+        """Messages written so far."""
+        return self._writer.message_count
 
     @property
     def topics(self) -> dict[str, str]:
@@ -222,7 +378,24 @@ class McapRecorder:
         self._writer.add_message(channel_id=self._channels[topic], log_time=int(log_time_ns), data=bytes(data),
                                  publish_time=pub, sequence=seq)
         self._next_seq[topic] = seq + 1
-        self.message_count += 1
+
+    def appender(self, topic: str) -> Callable[[bytes, int], None]:
+        """:meth:`write` for ``topic`` without argument checks, as ``append(data, log_time_ns)``: publish time
+        ``log_time_ns``, the channel's running sequence. For a recorder's per-message path: ``data`` must be
+        bytes and ``log_time_ns`` an int >= 0."""
+        self._check_open()
+        if topic not in self._channels:
+            raise RangeError(f"topic {topic!r} not added to the recording (known: {sorted(self._channels)})")
+        channel_id, next_seq, add = self._channels[topic], self._next_seq, self._writer.add_message
+
+        def append(data: bytes, log_time_ns: int) -> None:
+            if self._stream is None:
+                raise RangeError(f"recording {self.path} is closed")
+            seq = next_seq[topic]
+            add(channel_id, log_time_ns, data, log_time_ns, seq)
+            next_seq[topic] = seq + 1
+
+        return append
 
     def close(self) -> None:
         """Finish the file (summary, index); idempotent."""
@@ -346,6 +519,7 @@ class CsvChannels:
         self._csv = csv.writer(self._file)
         self._csv.writerow(cols)
         self.row_count = 0
+        self._text_cells: dict[str, str] = {}  # value text -> cell (write_texts)
 
     def write_row(self, row: Mapping[str, Any]) -> None:
         """Append one row; keys must be column names (missing ones are left empty)."""
@@ -356,6 +530,26 @@ class CsvChannels:
             raise RangeError(f"unknown CSV column(s) {sorted(unknown)} (columns: {self.columns})")
         self._csv.writerow([_cell(row.get(c)) for c in self.columns])
         self.row_count += 1
+
+    def write_texts(self, texts: Mapping[str, str], keys: Sequence[str] | None = None) -> None:
+        """Append one row from a state's value texts (``DiagnosticStatus`` items): the row :meth:`write_row`
+        writes for the values ``parse_state`` makes of them (true/false as 1/0, a number as its float, other text
+        as is), without parsing each value again (a text's cell is remembered).
+
+        ``keys``: the item key of each column (default: the column names); a missing item is an empty cell.
+        """
+        if self._file is None:
+            raise RangeError(f"CSV {self.path} is closed")
+        cells = self._text_cells
+        row = [texts.get(k, "") for k in (keys or self.columns)]
+        self._csv.writerow([cells[t] if t in cells else self._text_cell(t) for t in row])
+        self.row_count += 1
+
+    def _text_cell(self, text: str) -> str:
+        if len(self._text_cells) >= _TEXT_CELLS_MAX:
+            self._text_cells.clear()
+        cell = self._text_cells[text] = _cell(_parse_text(text))
+        return cell
 
     def flush(self) -> None:
         if self._file is not None:
@@ -373,6 +567,20 @@ class CsvChannels:
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
         self.close()
+
+
+#: write_texts remembers this many value texts' cells at most (then starts again).
+_TEXT_CELLS_MAX = 4096
+
+
+def _parse_text(text: str) -> bool | float | str:
+    """A value text as ``nodes.common.parse_items`` reads it: true/false as bool, a number as float, else str."""
+    if text == "true" or text == "false":
+        return text == "true"
+    try:
+        return float(text)
+    except ValueError:
+        return text
 
 
 def _cell(value: Any) -> str:

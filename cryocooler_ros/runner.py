@@ -15,6 +15,7 @@ import struct
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -40,12 +41,14 @@ CSV_COLUMNS = ("time_s", "sequence", "mode", "controller_mode", "cold_tip_k", "s
 #: Per-sample channels of the controller state (one row per control period), for step metrics finer than 1 Hz.
 SAMPLE_COLUMNS = ("time_s", "measurement_k", "setpoint_k", "filtered_setpoint_k", "current_a", "error_k",
                   "p_term", "i_term", "mode", "structure", "saturated", "antiwindup_active", "stale")
-_SAMPLE_KEYS = frozenset(SAMPLE_COLUMNS)
 SYNC_PERIOD_S = 10.0
 #: The recorder may be this many syncs behind the plant (60 s simulated: ~100 messages per topic at most, far inside
 #: the 1000-deep history of the stream QoS), so it takes the CPU the loop leaves.
 RECORDER_LAG_TICKS = 6
-_HK_RENAME = {"power_w": "input_power_w"}
+#: The housekeeping packet's key of each CSV column (the packet's power_w is the CSV's input_power_w).
+_HK_KEYS = tuple("power_w" if c == "input_power_w" else c for c in CSV_COLUMNS)
+#: Typed-channel messages remembered per channel (value text -> bytes; most channels repeat their value).
+_TYPED_CACHE_MAX = 1024
 
 
 def _type_name(cls: type) -> str:
@@ -92,7 +95,7 @@ class _Recorder:
     """In-process recorder node: MCAP of every topic, CSV of the housekeeping channels."""
 
     def __init__(self, out_dir: Path, end_s: float, lockstep: bool, topics: dict[str, type]) -> None:
-        from .nodes.common import TOPICS, parse_state
+        from .nodes.common import TOPICS
         from .recording import CsvChannels, McapRecorder
         from .ros.lockstep import Participant
 
@@ -107,11 +110,10 @@ class _Recorder:
         self.samples = CsvChannels(out_dir / "controller_samples.csv", list(SAMPLE_COLUMNS))
         self.end_s = end_s
         self.done = False
-        self.latest: dict[str, Any] = {}
+        self._latest_texts: dict[str, str] = {}
         self.sim_ns = 0
         self.first_clock_wall: float | None = None
         self.done_wall: float | None = None
-        self._parse = parse_state
         # Non-blocking: nothing waits for the recorder's work (it feeds nothing back), so it overlaps with the rest
         # of the graph; each sync still waits until every message announced before it has arrived.
         self.lock = Participant(self.node, "recorder", lockstep=lockstep, phase=2, blocking=False,
@@ -119,11 +121,12 @@ class _Recorder:
         from .nodes.tctm_gateway import TYPED_CHANNELS
 
         # The typed TM channels are a projection of the housekeeping packet: written from each packet received
-        # (the bytes the gateway publishes, nodes.tctm_gateway.typed_channel_bytes) instead of 16 more subscriptions.
+        # (the bytes the gateway publishes, nodes.tctm_gateway.typed_channel_message) instead of 16 more subscriptions.
         # /diagnostics likewise (the packet's status with its time: nodes.tctm_gateway.diagnostics_bytes).
         self._typed = {f"/cryocooler/tm/{ch}": ch for ch in TYPED_CHANNELS}
         for topic, msg_type in topics.items():
             self.mcap.add_topic(topic, _type_name(msg_type))
+        for topic, msg_type in topics.items():  # the callbacks write to their topic's channel and derived ones
             if topic in self._typed or topic == TOPICS["diagnostics"]:
                 continue
             cb = self._callback(topic)
@@ -140,10 +143,18 @@ class _Recorder:
             self.lock.add_wake_source(lambda t: round(end_s * 1e9) if t < round(end_s * 1e9) else None,
                                       self._sync)
 
-    def _callback(self, topic: str):
-        from .nodes.common import TOPICS, parse_items, raw_items
-        from .nodes.tctm_gateway import diagnostics_bytes, typed_channel_bytes
+    @property
+    def latest(self) -> dict[str, Any]:
+        """The last housekeeping packet received, parsed (``nodes.common.parse_items``; empty before the first)."""
+        from .nodes.common import parse_items
 
+        return parse_items(list(self._latest_texts.items()))
+
+    def _callback(self, topic: str) -> Callable[[bytes], None]:
+        from .nodes.common import TOPICS, status_texts
+        from .nodes.tctm_gateway import TYPED_CHANNELS, diagnostics_bytes, typed_channel_message
+
+        append = self.mcap.appender(topic)
         if topic == "/clock":
             def clock_cb(data: bytes) -> None:
                 # rosgraph_msgs/Clock in CDR: 4-byte encapsulation header, int32 sec, uint32 nanosec
@@ -151,24 +162,37 @@ class _Recorder:
                 self.sim_ns = sec * 1_000_000_000 + nanosec
                 if self.first_clock_wall is None:
                     self.first_clock_wall = time.monotonic()
-                self.mcap.write(topic, data, self.sim_ns)
+                append(data, self.sim_ns)
             return clock_cb
 
-        def cb(data: bytes) -> None:
-            self.mcap.write(topic, data, self.sim_ns)
-            if topic == "/cryocooler/tm/housekeeping":
-                pairs = raw_items(data)
-                texts = dict(pairs)
-                self.mcap.write(TOPICS["diagnostics"], diagnostics_bytes(texts, data), self.sim_ns)
-                for ch, typed in typed_channel_bytes(texts):
-                    self.mcap.write(f"/cryocooler/tm/{ch}", typed, self.sim_ns)
-                packet = parse_items(pairs)
-                row = {_HK_RENAME.get(k, k): v for k, v in packet.items() if _HK_RENAME.get(k, k) in CSV_COLUMNS}
-                self.latest = packet
-                self.csv.write_row(row)
-            elif topic == "/cryocooler/controller/state":
-                self.samples.write_row(self._parse(data, _SAMPLE_KEYS))
-        return cb
+        if topic == "/cryocooler/tm/housekeeping":
+            diagnostics = self.mcap.appender(TOPICS["diagnostics"])
+            typed = [(ch, self.mcap.appender(f"/cryocooler/tm/{ch}"), {}) for ch in TYPED_CHANNELS]
+
+            def housekeeping_cb(data: bytes) -> None:
+                t = self.sim_ns
+                append(data, t)
+                texts = status_texts(data)
+                diagnostics(diagnostics_bytes(texts, data), t)
+                for ch, write, cache in typed:  # typed_channel_message's bytes, remembered per value text
+                    text = texts.get(ch, "")
+                    msg = cache.get(text)
+                    if msg is None:
+                        if len(cache) >= _TYPED_CACHE_MAX:
+                            cache.clear()
+                        msg = cache[text] = typed_channel_message(texts, ch)
+                    write(msg, t)
+                self._latest_texts = texts
+                self.csv.write_texts(texts, _HK_KEYS)
+            return housekeeping_cb
+
+        if topic == "/cryocooler/controller/state":
+            def state_cb(data: bytes) -> None:
+                append(data, self.sim_ns)
+                self.samples.write_texts(status_texts(data))
+            return state_cb
+
+        return lambda data: append(data, self.sim_ns)
 
     def _sync(self, t_s: float) -> None:
         if t_s >= self.end_s - 1e-9:

@@ -6,7 +6,7 @@ import math
 
 import pytest
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Bool, Float64, String, UInt64
 
@@ -148,3 +148,20 @@ def test_diagnostics_from_the_packet_are_the_serialised_array_at_the_packet_time
     raw = diagnostics_bytes(dict(raw_items(status)), status)
     assert len(raw) == len(serialize_message(expected))  # same layout (rclpy leaves its padding bytes unset)
     assert deserialize_message(raw, DiagnosticArray) == expected
+
+
+def test_status_texts_is_raw_items():
+    """status_texts gives raw_items' items as a dict: ASCII (one decode), non-ASCII (raw_items itself), long
+    and empty strings, a repeated key, no items."""
+    from cryocooler_ros.nodes.common import raw_items, status_bytes, status_texts
+
+    cases = [[("time_s", "1.5"), ("empty", ""), ("long", "x" * 300), ("a", "b" * 126), ("dup", "1"), ("dup", "2")],
+             [("unit", "µK"), ("mode", "IMAGING")], []]
+    messages = [status_bytes("hk", items, DiagnosticStatus.WARN, "msg", "hw") for items in cases]
+    status = DiagnosticStatus(name="s", values=[KeyValue(key="k", value="v"), KeyValue(key="e", value="")])
+    messages.append(serialize_message(status))  # rclpy's serialiser: the padding after the last string kept
+    assert messages[0].isascii() and not messages[1].isascii()  # the fast path, and raw_items
+    for data in messages:
+        assert status_texts(data) == dict(raw_items(data))
+    assert status_texts(messages[0])["long"] == "x" * 300 and status_texts(messages[0])["dup"] == "2"
+    assert status_texts(messages[1]) == {"unit": "µK", "mode": "IMAGING"}

@@ -45,3 +45,29 @@ def test_refusals(tmp_path):
     (tmp_path / "c.csv").write_text("x,y\n1,2\n3\n")
     with pytest.raises(ConfigError, match=r"c.csv:3"):
         read_csv_channels(tmp_path / "c.csv")
+
+
+def test_write_texts_is_write_row_of_the_parsed_values(tmp_path, monkeypatch):
+    """write_texts (a state's texts straight to cells, remembered) writes the file write_row writes after
+    parse_items; also when its cell memory starts again, with keys that differ from the column names."""
+    from cryocooler_ros import recording
+    from cryocooler_ros.nodes.common import parse_items
+
+    monkeypatch.setattr(recording, "_TEXT_CELLS_MAX", 5)
+    cols = ["time_s", "count", "valid", "mode", "power", "note"]
+    keys = ["time_s", "count", "valid", "mode", "power_w", "note"]
+    texts = ["0.1", "151.25000000000003", "3", "1e400", "-0.0", "nan", "true", "false", "", "IMAGING", "a,b \"c\"",
+             "µK", "1_0", " 2 ", "inf", "0.30000000000000004"]
+    rows = [{k: texts[(i * 7 + j) % len(texts)] for j, k in enumerate(keys) if (i + j) % 5} for i in range(40)]
+    with CsvChannels(tmp_path / "texts.csv", cols) as by_texts, CsvChannels(tmp_path / "values.csv", cols) as ref:
+        for row in rows:
+            by_texts.write_texts(row, keys)
+            parsed = parse_items(list(row.items()))
+            ref.write_row({c: parsed[k] for c, k in zip(cols, keys, strict=True) if k in parsed})
+        assert by_texts.row_count == ref.row_count == 40
+    assert (tmp_path / "texts.csv").read_bytes() == (tmp_path / "values.csv").read_bytes()
+    with CsvChannels(tmp_path / "c.csv", ["x"]) as csv:  # default keys: the column names
+        csv.write_texts({"x": "2", "y": "ignored"})
+    assert (tmp_path / "c.csv").read_bytes() == b"x\r\n2.0\r\n"
+    with pytest.raises(RangeError, match="closed"):
+        csv.write_texts({"x": "1"})

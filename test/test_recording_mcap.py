@@ -176,3 +176,104 @@ def test_ament_index_lookup_and_field_syntax(tmp_path, monkeypatch):
     assert "cc_test_msgs/Sample" in generate_dynamic("cc_test_msgs/msg/Sample", text.replace("wstring w\n", ""))
     # std_msgs is not in this prefix's index: the venv's share/ is the fallback
     assert "float64 data" in text.split("MSG: std_msgs/Float64")[1]
+
+
+def _write_mixed(writer) -> None:
+    """Schemas, channels and messages over several chunks: a channel registered between messages, log times out
+    of order, a channel without messages, an empty message."""
+    f64 = writer.register_schema(name="std_msgs/msg/Float64", encoding="ros2msg", data=b"float64 data")
+    text = writer.register_schema(name="std_msgs/msg/String", encoding="ros2msg", data=b"string data")
+    a = writer.register_channel(topic="/a", message_encoding="cdr", schema_id=f64)
+    writer.register_channel(topic="/empty", message_encoding="cdr", schema_id=text)
+    for k in range(300):
+        writer.add_message(channel_id=a, log_time=k * 1000 + (500 if k % 7 == 3 else 0),
+                           data=bytes([k % 251]) * (k % 40), publish_time=k, sequence=k)
+        if k == 150:
+            b = writer.register_channel(topic="/b", message_encoding="cdr", schema_id=text)
+        if k > 150:
+            writer.add_message(channel_id=b, log_time=k * 1000 - 200, data=b"xyz", publish_time=k, sequence=2 * k)
+    writer.finish()
+
+
+def test_chunked_writer_writes_what_mcap_writer_writes(tmp_path):
+    """McapRecorder's fast writer: byte for byte mcap's Writer (chunks, message and chunk indexes, statistics,
+    summary offsets, CRCs), and mcap reads it back through its indexes."""
+    from mcap.reader import make_reader
+    from mcap.writer import CompressionType, Writer
+
+    from cryocooler_ros.recording import _ChunkedWriter
+
+    for name, make in (("ref", lambda f: Writer(f, chunk_size=1000, compression=CompressionType.ZSTD)),
+                       ("fast", lambda f: _ChunkedWriter(f, chunk_size=1000))):
+        with open(tmp_path / f"{name}.mcap", "wb") as f:
+            writer = make(f)
+            writer.start(profile="ros2", library="test")
+            _write_mixed(writer)
+    data = (tmp_path / "fast.mcap").read_bytes()
+    assert data == (tmp_path / "ref.mcap").read_bytes()
+    with open(tmp_path / "fast.mcap", "rb") as f:
+        reader = make_reader(f)
+        stats = reader.get_summary().statistics
+        assert (stats.message_count, stats.channel_count, stats.schema_count) == (449, 3, 2)
+        assert stats.chunk_count > 5 and stats.channel_message_counts == {1: 300, 3: 149}
+        assert (stats.message_start_time, stats.message_end_time) == (0, 299_000)
+        b = [(m.log_time, m.sequence, m.data) for _, _, m in reader.iter_messages(topics=["/b"], log_time_order=True)]
+        assert b == [(k * 1000 - 200, 2 * k, b"xyz") for k in range(151, 300)]
+
+
+def test_appender_is_write_without_checks(tmp_path):
+    path = tmp_path / "fast.mcap"
+    with McapRecorder(path) as rec:
+        rec.add_topic("/a", "std_msgs/msg/Float64")
+        append = rec.appender("/a")
+        with pytest.raises(RangeError, match="not added"):
+            rec.appender("/nope")
+        append(serialize_message(Float64(data=1.0)), 5)
+        rec.write("/a", serialize_message(Float64(data=2.0)), 6, sequence=10)
+        append(serialize_message(Float64(data=3.0)), 7)  # the channel's running sequence, shared with write
+        assert rec.message_count == 3
+    with pytest.raises(RangeError, match="closed"):
+        append(b"", 8)
+    s = mcap_summary(path)["topics"]["/a"]
+    assert (s["first_sequence"], s["last_sequence"], s["gaps"]) == (0, 11, [[0, 10]])
+    assert [(t, m.data) for t, m in read_mcap(path)["/a"]] == [(5, 1.0), (6, 2.0), (7, 3.0)]
+
+
+@pytest.mark.ros
+def test_recorder_writes_each_packet_as_the_reference_path(tmp_path):
+    """The in-process recorder (typed-channel bytes remembered per value text, CSV cells from the texts) writes what
+    typed_channel_bytes and write_row of the parsed packet write, also when values repeat and change back."""
+    from mcap.reader import make_reader
+    from rosgraph_msgs.msg import Clock
+
+    from cryocooler_ros.nodes.common import parse_items, status_bytes
+    from cryocooler_ros.nodes.tctm_gateway import housekeeping_items, typed_channel_bytes
+    from cryocooler_ros.recording import CsvChannels
+    from cryocooler_ros.runner import CSV_COLUMNS, _Recorder, recorded_topics
+
+    base = {"sequence": 1, "time_s": 0.5, "mode": "IMAGING", "safe": False, "controller_mode": "closed_loop",
+            "cold_tip_k": 140.00000000000003, "setpoint_k": 140.0, "filtered_setpoint_k": None, "current_a": 1.5,
+            "power_w": 20.25, "stroke_m": 0.001, "load_w": 0.0, "controller": "2dof", "kp": 10.0, "ki": 0.3,
+            "tc_accepted": 2, "tc_rejected": 0, "tripped_checks": "", "time_in_band_s": 0.0, "health": "OK"}
+    changes = [{}, {"cold_tip_k": 139.5, "safe": True, "tc_accepted": 3, "mode": "SAFE"}, {"time_s": 2.5}]
+    packets = [{**base, **change, "sequence": k + 1} for k, change in enumerate(changes)]
+    rec = _Recorder(tmp_path / "run", 10.0, False, recorded_topics())
+    clock, housekeeping = rec._callback("/clock"), rec._callback("/cryocooler/tm/housekeeping")
+    expected = []
+    with CsvChannels(tmp_path / "ref.csv", list(CSV_COLUMNS)) as ref:
+        for k, packet in enumerate(packets):
+            clock(serialize_message(Clock(clock=Time(sec=k))))
+            items = housekeeping_items(packet)
+            housekeeping(status_bytes("housekeeping", items))
+            texts = dict(items)
+            expected += [(k * SEC, f"/cryocooler/tm/{ch}", data) for ch, data in typed_channel_bytes(texts)]
+            parsed = parse_items(items)
+            ref.write_row({("input_power_w" if key == "power_w" else key): v for key, v in parsed.items()})
+        assert rec.latest == parsed
+    rec.close()
+    assert (tmp_path / "run" / "housekeeping.csv").read_bytes() == (tmp_path / "ref.csv").read_bytes()
+    with open(tmp_path / "run" / "recording.mcap", "rb") as f:
+        typed = [(m.log_time, ch.topic, m.data) for _, ch, m in make_reader(f).iter_messages(log_time_order=False)
+                 if ch.topic.startswith("/cryocooler/tm/") and ch.topic != "/cryocooler/tm/housekeeping"]
+    assert typed == expected
+

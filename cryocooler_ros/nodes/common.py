@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import struct
+import sys
 from collections.abc import Mapping
 from typing import Any
 
@@ -161,6 +162,30 @@ def raw_items(data: bytes, keys: frozenset[bytes] | None = None) -> list[tuple[s
     return out
 
 
+def status_texts(data: bytes) -> dict[str, str]:
+    """The items of a CDR ``DiagnosticStatus`` as key -> text: ``dict(raw_items(data))``, faster for a little-endian
+    ASCII message (decoded once, the string lengths read as a uint32 array: every length is 4-aligned in the
+    buffer)."""
+    if data[1] != 1 or sys.byteorder != "little" or not data.isascii():
+        return dict(raw_items(data))
+    lengths = memoryview(data)[:len(data) & ~3].cast("I")
+    text = data.decode("ascii")
+    pos = 8  # 4-byte encapsulation header, the level byte, 3 bytes of padding
+    for _ in range(3):  # name, message, hardware_id
+        pos += 4 + ((lengths[pos >> 2] + 3) & ~3)
+    count = lengths[pos >> 2]
+    pos += 4
+    out = {}
+    for _ in range(count):  # a string: its length (with the NUL), its bytes, the NUL, padding to 4
+        n = lengths[pos >> 2]
+        key = text[pos + 4:pos + 3 + n]
+        pos += 4 + ((n + 3) & ~3)
+        n = lengths[pos >> 2]
+        out[key] = text[pos + 4:pos + 3 + n]
+        pos += 4 + ((n + 3) & ~3)
+    return out
+
+
 def format_value(value: Any) -> str:
     """A state value as the text of its ``KeyValue`` (floats exact with ``repr``, booleans true/false)."""
     if value.__class__ is float:  # the common case first
@@ -172,9 +197,6 @@ def format_value(value: Any) -> str:
     return str(value)
 
 
-_ENCODED_KEYS: dict[frozenset[str], frozenset[bytes]] = {}  # parse_state's key sets as UTF-8 (they repeat)
-
-
 def parse_state(msg: DiagnosticStatus | bytes, keys: frozenset[str] | None = None) -> dict[str, Any]:
     """Inverse of :func:`state_message`: numbers as float, true/false as bool, the rest as str (only ``keys``, if
     given).
@@ -182,12 +204,8 @@ def parse_state(msg: DiagnosticStatus | bytes, keys: frozenset[str] | None = Non
     ``msg`` may also be the serialised message (a ``raw=True`` subscription), which skips building the objects.
     """
     if isinstance(msg, (bytes, bytearray)):
-        encoded = None
-        if keys is not None:
-            encoded = _ENCODED_KEYS.get(keys)
-            if encoded is None:
-                encoded = _ENCODED_KEYS[keys] = frozenset(k.encode() for k in keys)
-        items = raw_items(msg, encoded)
+        texts = status_texts(msg)
+        items = list(texts.items()) if keys is None else [(k, v) for k, v in texts.items() if k in keys]
     else:
         items = [(kv.key, kv.value) for kv in msg.values if keys is None or kv.key in keys]
     return parse_items(items)

@@ -818,6 +818,7 @@ class ClockMaster:
 
     def _pace(self, t_next: int, delay_s: float) -> None:
         """Wait (wall clock) before advancing to ``t_next``, for a real-time factor ``rate``."""
+        self._run_after()  # not held back by the wait
         self._pace_target = t_next
         if self._timer is None:
             self._timer = self.node.create_timer(max(delay_s, 1e-4), self._pace_fired, clock=self._wall)

@@ -10,7 +10,8 @@ text ``kind<TAB>sender<TAB>key=value<TAB>...``, so a tick costs no per-field mes
   phase, and ``n:<topic>`` = how many messages have been published so far on each counted topic) on
   :data:`TICK_TOPIC`, one phase after the other (the gateway's phase 0 before the actuators' phase 1, so a
   telecommand forwarded at t takes effect at the actuators' sample at t), and ``/clock`` right after the first ticks
-  (participants take their time from the tick, not from ``/clock``).
+  (participants take their time from the tick, not from ``/clock``); what no actuator reads (its state) follows them
+  (:meth:`ClockMaster.after_ticks`, announced by the ticks already).
 * A participant that is due at t waits until it has received at least the announced number of messages on each
   counted topic it subscribes to, runs its work for t, then answers ``ack`` (t, phase, next wake time, and its own
   publish counts). Participants not due at t ignore the tick.

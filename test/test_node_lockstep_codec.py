@@ -102,7 +102,7 @@ def _old_typed(packet):
 def test_typed_channels_from_the_packet_text_are_the_published_bytes():
     """The recorder writes the typed channels from the housekeeping packet it received: the same bytes the gateway
     publishes, for real packets (closed loop, safe mode, missing channels) and through the packet's own text."""
-    from cryocooler_ros.nodes.tctm_gateway import housekeeping_items, typed_channel_bytes
+    from cryocooler_ros.nodes.tctm_gateway import TYPED_CHANNELS, housekeeping_items, typed_channel_message
     from cryocooler_ros.paramspec import defaults
     from cryocooler_ros.tctm.dictionary import load_dictionary
     from cryocooler_ros.tctm.gateway_core import GatewayCore
@@ -121,11 +121,12 @@ def test_typed_channels_from_the_packet_text_are_the_published_bytes():
     packets.append({"tc_accepted": 7, "safe": True, "mode": "SAFE"})  # most channels missing
     for packet in packets:
         items = housekeeping_items(packet)
-        assert typed_channel_bytes(dict(items)) == _old_typed(packet)
+        assert [(ch, typed_channel_message(dict(items), ch)) for ch in TYPED_CHANNELS] == _old_typed(packet)
         # as the recorder sees it: the items read back from the serialised packet
         from cryocooler_ros.nodes.common import raw_items
 
-        assert typed_channel_bytes(dict(raw_items(status_bytes("hk", items)))) == _old_typed(packet)
+        texts = dict(raw_items(status_bytes("hk", items)))
+        assert [(ch, typed_channel_message(texts, ch)) for ch in TYPED_CHANNELS] == _old_typed(packet)
 
 
 @pytest.mark.parametrize("time_s", [0.0, 1.0, 3599.0, 86400.0, 0.333333333, 12345.6])

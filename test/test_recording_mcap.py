@@ -242,12 +242,12 @@ def test_appender_is_write_without_checks(tmp_path):
 @pytest.mark.ros
 def test_recorder_writes_each_packet_as_the_reference_path(tmp_path):
     """The in-process recorder (typed-channel bytes remembered per value text, CSV cells from the texts) writes what
-    typed_channel_bytes and write_row of the parsed packet write, also when values repeat and change back."""
+    typed_channel_message and write_row of the parsed packet write, also when values repeat and change back."""
     from mcap.reader import make_reader
     from rosgraph_msgs.msg import Clock
 
     from cryocooler_ros.nodes.common import parse_items, status_bytes
-    from cryocooler_ros.nodes.tctm_gateway import housekeeping_items, typed_channel_bytes
+    from cryocooler_ros.nodes.tctm_gateway import TYPED_CHANNELS, housekeeping_items, typed_channel_message
     from cryocooler_ros.recording import CsvChannels
     from cryocooler_ros.runner import CSV_COLUMNS, _Recorder, recorded_topics
 
@@ -266,7 +266,7 @@ def test_recorder_writes_each_packet_as_the_reference_path(tmp_path):
             items = housekeeping_items(packet)
             housekeeping(status_bytes("housekeeping", items))
             texts = dict(items)
-            expected += [(k * SEC, f"/cryocooler/tm/{ch}", data) for ch, data in typed_channel_bytes(texts)]
+            expected += [(k * SEC, f"/cryocooler/tm/{ch}", typed_channel_message(texts, ch)) for ch in TYPED_CHANNELS]
             parsed = parse_items(items)
             ref.write_row({("input_power_w" if key == "power_w" else key): v for key, v in parsed.items()})
         assert rec.latest == parsed

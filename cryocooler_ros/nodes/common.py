@@ -136,9 +136,8 @@ def parse_temperature(data: bytes) -> tuple[int, float]:
     return sec * 1_000_000_000 + nanosec, temperature
 
 
-def raw_items(data: bytes, keys: frozenset[bytes] | None = None) -> list[tuple[str, str]]:
-    """The ``(key, value)`` items of a CDR-serialised ``DiagnosticStatus`` (only those whose UTF-8 key is in
-    ``keys``, if given: the others are skipped without decoding)."""
+def raw_items(data: bytes) -> list[tuple[str, str]]:
+    """The ``(key, value)`` items of a CDR-serialised ``DiagnosticStatus``, in order (a repeated key kept)."""
     u32 = (_U32_LE if data[1] == 1 else _U32_BE).unpack_from
     pos = 5  # 4-byte encapsulation header, then the level byte (payload offsets are relative to byte 4)
     for _ in range(3):  # name, message, hardware_id
@@ -156,8 +155,7 @@ def raw_items(data: bytes, keys: frozenset[bytes] | None = None) -> list[tuple[s
         pos += 4 + n
         pos += -(pos - 4) % 4
         n = u32(data, pos)[0]
-        if keys is None or key in keys:
-            append((key.decode(), data[pos + 4:pos + 3 + n].decode()))
+        append((key.decode(), data[pos + 4:pos + 3 + n].decode()))
         pos += 4 + n
     return out
 

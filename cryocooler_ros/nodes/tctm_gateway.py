@@ -457,20 +457,14 @@ def _typed_value(msg_type: type, text: str) -> Any:
 
 
 def typed_channel_message(items: dict[str, str], channel: str) -> bytes:
-    """One typed channel's message (CDR) from the housekeeping packet's text items (see :func:`typed_channel_bytes`)."""
+    """One typed channel's message (CDR, ``/cryocooler/tm/<channel>``) from the housekeeping packet's text items.
+
+    One function for the gateway, which publishes it, and the recorder, which writes it into the recording from the
+    housekeeping packet it received instead of subscribing to 16 more topics (a typed channel is a projection of the
+    packet, so the recorded bytes are the published ones). A missing channel is NaN, 0, '' or false.
+    """
     msg_type = TYPED_CHANNELS[channel]
     return scalar_bytes(msg_type, _typed_value(msg_type, items.get(channel, "")))
-
-
-def typed_channel_bytes(items: dict[str, str]) -> list[tuple[str, bytes]]:
-    """Each typed channel's message (CDR, ``/cryocooler/tm/<channel>``) from the housekeeping packet's text items.
-
-    One function for the gateway, which publishes them, and the recorder, which writes them into the recording
-    from the housekeeping packet it received instead of subscribing to 16 more topics (a typed channel is a
-    projection of the packet, so the recorded bytes are the published ones). A missing channel is NaN, 0, '' or
-    false.
-    """
-    return [(ch, typed_channel_message(items, ch)) for ch in TYPED_CHANNELS]
 
 
 def diagnostics_bytes(items: dict[str, str], status: bytes) -> bytes:

@@ -30,7 +30,12 @@ def _collect_graph(tmp_path, arguments: str) -> dict:
     code = ("import json\n"
             "from cryocooler_ros.graph_validation import GraphProtocol, collect_graph\n"
             f"print(json.dumps(collect_graph({arguments}, work_dir={str(tmp_path)!r})))\n")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=240)
+    try:
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=240)
+    except subprocess.TimeoutExpired as exc:  # fail with the node logs' tails, the evidence of where it stalled
+        tails = [f"--- {log}\n" + "\n".join(log.read_text(errors="replace").splitlines()[-15:])
+                 for log in sorted(tmp_path.glob("*/logs/*.log"))]
+        pytest.fail(f"collect_graph did not finish within {exc.timeout} s\n{exc.stderr}\n" + "\n".join(tails))
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
